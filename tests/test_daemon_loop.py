@@ -558,3 +558,66 @@ def test_settling_waits_for_the_track_picture_before_engaging_and_planning():
     assert v.commands[0] == (1.0, "mode", dl.MODE_GUIDED)
     first_plan = events(outs, "plan")[0][1]
     assert first_plan.get("obstacles") == 1  # planned with the late track
+
+
+# ------------------------------------------------------------------ health telemetry of the daemon
+
+
+class _HealthLink:
+    """What :meth:`Daemon._health` and :func:`run_summary` read of the vessel link."""
+
+    link_up = True
+    frames_in = 120
+    frames_out = 80
+    rejected_frames = 0
+    epoch = 1
+    clock = VesselClock()
+
+    def last_message_age_s(self, wall: float) -> float:
+        return 0.1
+
+    def rejected_by_reason(self) -> dict[str, int]:
+        return {}
+
+
+def test_the_daemon_health_and_summary_count_stuck_planner_fallbacks(monkeypatch):
+    import io
+
+    from guidance_service.daemon.config import load_config, resolve
+    from guidance_service.daemon.main import Daemon, EventLog, run_summary
+    from guidance_service.planners import navigation_function as nf
+    from guidance_service.planners.base import PlannerStep
+
+    def stuck(inp, params, variant):  # NF at a local minimum every step: stepwise takes the SF step
+        return PlannerStep(inp.current_waypoint, False, 1.0, 0, stuck=True)
+
+    monkeypatch.setattr(nf, "step", stuck)
+    v = FakeVessel(VesselState(8.0, 0.0, math.pi, 0.0, 0.0, 0.0))
+    st, outs, _ = run(params("position", method="nf"), v, mission((-8.0, 0.0)))
+    g = st.guidance
+    assert st.phase is dl.Phase.ARRIVED and g is not None
+    assert g.planner_steps >= 2 and g.stuck_fallbacks == g.planner_steps  # every step fell back
+    assert all("took the sf step" in e.get("stuck_fallback") for _, e in events(outs, "plan"))
+
+    cfg = resolve(load_config(None))
+    daemon = Daemon(cfg, EventLog(cfg.vessel_id, stream=io.StringIO()))
+    daemon.link = _HealthLink()
+    health = daemon._health(st, 12.0, 100.0)
+    assert health.HasField("stuck_fallbacks") and health.HasField("planner_steps")
+    assert (health.stuck_fallbacks, health.planner_steps) == (g.stuck_fallbacks, g.planner_steps)
+    assert health.qp_fallbacks == g.qp_fallbacks
+    summary = run_summary(daemon, st)
+    assert (summary["stuck_fallbacks"], summary["planner_steps"]) == (g.stuck_fallbacks, g.planner_steps)
+
+
+def test_the_daemon_health_reports_zero_fallbacks_before_any_guidance():
+    import io
+
+    from guidance_service.daemon.config import load_config, resolve
+    from guidance_service.daemon.main import Daemon, EventLog
+
+    cfg = resolve(load_config(None))
+    daemon = Daemon(cfg, EventLog(cfg.vessel_id, stream=io.StringIO()))
+    daemon.link = _HealthLink()
+    health = daemon._health(dl.initial_state(), 0.0, 0.0)
+    assert health.HasField("stuck_fallbacks") and (health.stuck_fallbacks, health.planner_steps) == (0, 0)

@@ -377,6 +377,25 @@ def test_health_gives_link_ages_now_rejections_and_planner_step_time():
     assert p["rejected_frames"] == {"total": 4, "by_reason": {"crc": 4}}
     assert p["planner_step_ms"] == {"count": 3, "last": 6.0, "mean": 4.0, "p95": 6.0, "max": 6.0}
     assert (p["qp_fallbacks"], p["bus_up"], p["health_age_s"]) == (1, True, 2.0)
+    # an older daemon sends no stuck-planner counters: unknown, not 0
+    assert (p["stuck_fallbacks"], p["planner_steps"], p["stuck_fallback_fraction"]) == (None, None, None)
+
+
+def test_health_shows_the_stuck_planner_fallbacks_and_their_share_of_the_planner_steps():
+    m = DashboardModel()
+    m.ingest_message(tm.health_message("cse1", 5.0, stuck_fallbacks=3, planner_steps=40), 10.0)
+    p = _vessel(m.view(10.0))["panel"]
+    assert (p["stuck_fallbacks"], p["planner_steps"], p["stuck_fallback_fraction"]) == (3, 40, 0.075)
+    m.ingest_message(tm.health_message("cse1", 6.0, stuck_fallbacks=0, planner_steps=0), 11.0)
+    p = _vessel(m.view(11.0))["panel"]
+    assert (p["stuck_fallbacks"], p["planner_steps"], p["stuck_fallback_fraction"]) == (0, 0, None)
+
+
+def test_a_vessel_without_health_has_no_stuck_planner_counters():
+    m = DashboardModel()
+    m.ingest_message(tm.state_message("cse1", 1.0, VesselState(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)), 1.0)
+    p = _vessel(m.view(1.0))["panel"]
+    assert (p["stuck_fallbacks"], p["planner_steps"], p["stuck_fallback_fraction"]) == (None, None, None)
 
 
 # --------------------------------------------------------------------------- tracks

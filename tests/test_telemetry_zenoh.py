@@ -182,6 +182,32 @@ def test_health_message_carries_links_rejections_and_step_statistics():
     assert duration_stats([]).count == 0
 
 
+def test_health_message_round_trips_stuck_fallbacks_and_planner_steps():
+    from guidance_service.wire.codec import encode_message, encode_message_json
+
+    msg = health_message("cse1", 5.0, qp_fallbacks=1, stuck_fallbacks=3, planner_steps=40)
+    for payload, encoding in (
+        (encode_message(msg), "application/protobuf"),
+        (encode_message_json(msg), "application/json"),
+    ):
+        back = decode_message(pb.Health, payload, encoding)
+        assert back == msg
+        assert (back.stuck_fallbacks, back.planner_steps, back.qp_fallbacks) == (3, 40, 1)
+        assert back.HasField("stuck_fallbacks") and back.HasField("planner_steps")
+    zero = health_message("cse1", 5.0, stuck_fallbacks=0, planner_steps=0)
+    assert zero.HasField("stuck_fallbacks") and zero.stuck_fallbacks == 0  # zero is reported, not absent
+    unknown = health_message("cse1", 5.0)
+    assert not unknown.HasField("stuck_fallbacks") and not unknown.HasField("planner_steps")
+
+
+@pytest.mark.parametrize("bad", [-1, 1.5, True, math.nan])
+def test_health_message_rejects_a_count_that_is_not_a_non_negative_integer(bad):
+    with pytest.raises(ValueError, match="stuck_fallbacks"):
+        health_message("cse1", 5.0, stuck_fallbacks=bad)
+    with pytest.raises(ValueError, match="planner_steps"):
+        health_message("cse1", 5.0, planner_steps=bad)
+
+
 def test_status_message_has_the_configuration_as_a_json_object_and_the_health():
     health = health_message("cse1", 1.0, bus_up=True)
     msg = status_message(
@@ -300,7 +326,7 @@ def test_a_dashboard_receives_state_plan_encounters_and_health_that_decode():
 
 def test_the_status_queryable_answers_with_configuration_and_health():
     with _sessions(1) as (dashboard, (daemon,)):
-        health = health_message("cse1", 2.0, bus_up=True, qp_fallbacks=3)
+        health = health_message("cse1", 2.0, bus_up=True, qp_fallbacks=3, stuck_fallbacks=2, planner_steps=9)
         pub = TelemetryPublisher(daemon, "cse1", status_provider=_status({"planner": "nf"}, health))
         status_key = keys.vessel_key("cse1", "status")
         replies: list[pb.Status] = []
@@ -314,6 +340,7 @@ def test_the_status_queryable_answers_with_configuration_and_health():
         status = replies[0]
         assert status.vessel_id == "cse1" and json.loads(status.config_json) == {"planner": "nf"}
         assert status.health.qp_fallbacks == 3 and status.guidance_mode == pb.GUIDANCE_MODE_FOLLOWING
+        assert (status.health.stuck_fallbacks, status.health.planner_steps) == (2, 9)
         assert pub.status_queries >= 1 and pub.status_failures == 0
         pub.close()
 

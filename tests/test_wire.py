@@ -138,6 +138,8 @@ def telemetry_messages() -> list:
         ),
         qp_fallbacks=1,
         bus_up=True,
+        stuck_fallbacks=2,
+        planner_steps=40,
     )
     status = Status(vessel_id="cse1", software_version="0.1.0", config_json='{"a": 1}')
     status.health.CopyFrom(health)
@@ -194,6 +196,7 @@ def test_situation_and_role_enums_mirror_the_encounter_types():
 def test_every_numeric_field_name_carries_a_unit():
     units = ("_m", "_deg", "_s", "_mps", "_dps", "_n", "_nm", "_ms", "_per_s")
     unitless = {"path_parameter", "segment_index", "mmsi", "autopilot_custom_mode", "qp_fallbacks"}
+    unitless |= {"stuck_fallbacks", "planner_steps"}
     counters = ("rejected_", "messages_", "count", "bus_publish_failures")
     numeric = {1, 2, 3, 4, 5, 6, 7, 13, 15, 16, 17, 18}  # FieldDescriptor numeric TYPE_* codes
     for module in (track_pb2, telemetry_pb2):
@@ -248,6 +251,21 @@ def test_health_encoding_is_deterministic_despite_maps():
     b.rejected_tracks_by_reason["json"] = 1
     b.rejected_tracks_by_reason["non_finite"] = 2
     assert encode_message(a) == encode_message(b)
+
+
+def test_health_stuck_fallbacks_and_planner_steps_have_presence_in_both_encodings():
+    full = telemetry_messages()[3]
+    zero = Health(vessel_id="cse1", stuck_fallbacks=0, planner_steps=0)
+    old = Health(vessel_id="cse1", qp_fallbacks=1)  # a publisher from before fields 12 and 13
+    for enc, fn in ((PROTOBUF, encode_message), (JSON, encode_message_json)):
+        back = decode_message(Health, fn(full), enc)
+        assert (back.stuck_fallbacks, back.planner_steps) == (2, 40)
+        back_zero = decode_message(Health, fn(zero), enc)
+        assert back_zero.HasField("stuck_fallbacks") and back_zero.HasField("planner_steps")
+        back_old = decode_message(Health, fn(old), enc)
+        assert not back_old.HasField("stuck_fallbacks") and not back_old.HasField("planner_steps")
+    assert Health.DESCRIPTOR.fields_by_name["stuck_fallbacks"].number == 12
+    assert Health.DESCRIPTOR.fields_by_name["planner_steps"].number == 13
 
 
 def test_plan_carries_eight_control_points():

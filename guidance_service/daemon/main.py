@@ -570,6 +570,8 @@ class Daemon:
             qp_fallbacks=0 if g is None else g.qp_fallbacks,
             bus_up=self.telemetry.bus_up if self.telemetry is not None else False,
             bus_publish_failures=self.telemetry.publish_failures if self.telemetry is not None else 0,
+            stuck_fallbacks=0 if g is None else g.stuck_fallbacks,
+            planner_steps=0 if g is None else g.planner_steps,
         )
 
     # ---- shutdown ---------------------------------------------------------------------

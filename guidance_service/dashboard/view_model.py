@@ -22,7 +22,8 @@ View model (``view(now_s)``; ``tick(now_s)`` is the same with only the new histo
                               tcpa_s, risk, level, color, label, ...}],
               "panel": {mode, autopilot, armed, setpoint_mode, planner, speed_mps,
                         distance_to_target_m, links: [{name, up, age_s, ...}],
-                        rejected_tracks, rejected_frames, planner_step_ms, ...}}
+                        rejected_tracks, rejected_frames, planner_step_ms, qp_fallbacks,
+                        stuck_fallbacks, planner_steps, stuck_fallback_fraction, ...}}
     track = {"key", "source", "id", "north_m", "east_m", "velocity_north_mps",
              "velocity_east_mps", "sog_mps", "cog_deg", "heading_deg", "radius_m",
              "age_s", "status": "live"|"stale", "vessel": vessel id | None}
@@ -320,7 +321,12 @@ def encounter_label(enc: Mapping[str, Any]) -> str:
 
 
 def health_fields(msg: pb.Health) -> dict[str, Any]:
-    """The view of a ``Health`` (link ages as published; the view adds the health's own age)."""
+    """The view of a ``Health`` (link ages as published; the view adds the health's own age).
+
+    ``stuck_fallbacks`` / ``planner_steps`` are ``None`` when the publisher does not send them (an
+    older daemon); ``stuck_fallback_fraction`` is their ratio, ``None`` without them or without a
+    planner step yet.
+    """
     links = []
     for name in sorted(msg.links):
         link = msg.links[name]
@@ -335,12 +341,18 @@ def health_fields(msg: pb.Health) -> dict[str, Any]:
         )
     tracks_by = {k: int(v) for k, v in sorted(msg.rejected_tracks_by_reason.items())}
     frames_by = {k: int(v) for k, v in sorted(msg.rejected_mavlink_frames_by_reason.items())}
+    stuck = int(msg.stuck_fallbacks) if msg.HasField("stuck_fallbacks") else None
+    steps = int(msg.planner_steps) if msg.HasField("planner_steps") else None
+    fraction = _r(stuck / steps, 4) if stuck is not None and steps else None
     return {
         "links": links,
         "rejected_tracks": {"total": sum(tracks_by.values()), "by_reason": tracks_by},
         "rejected_frames": {"total": int(msg.rejected_mavlink_frames), "by_reason": frames_by},
         "planner_step_ms": _duration(msg.planner_step_time),
         "qp_fallbacks": int(msg.qp_fallbacks),
+        "stuck_fallbacks": stuck,
+        "planner_steps": steps,
+        "stuck_fallback_fraction": fraction,
         "bus_up": bool(msg.bus_up),
         "bus_publish_failures": int(msg.bus_publish_failures),
     }
@@ -624,6 +636,9 @@ class DashboardModel:
             "rejected_frames": health["rejected_frames"] if health else None,
             "planner_step_ms": health["planner_step_ms"] if health else None,
             "qp_fallbacks": health["qp_fallbacks"] if health else None,
+            "stuck_fallbacks": health["stuck_fallbacks"] if health else None,
+            "planner_steps": health["planner_steps"] if health else None,
+            "stuck_fallback_fraction": health["stuck_fallback_fraction"] if health else None,
             "bus_up": health["bus_up"] if health else None,
             "bus_publish_failures": health["bus_publish_failures"] if health else None,
         }

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import math
+import operator
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -329,6 +330,17 @@ def duration_stats(samples_ms: Sequence[float], count: int | None = None) -> pb.
     return _checked(msg)
 
 
+def _count(value: int, name: str) -> int:
+    """``value`` as a non-negative ``int`` (numpy integers too); ``ValueError`` naming ``name``."""
+    try:
+        n = operator.index(value)
+    except TypeError:
+        n = -1
+    if isinstance(value, bool) or n < 0:
+        raise ValueError(f"Health.{name} must be a non-negative integer, got {value!r}")
+    return n
+
+
 def health_message(
     vessel_id: str,
     timestamp_s: float,
@@ -343,13 +355,24 @@ def health_message(
     qp_fallbacks: int = 0,
     bus_up: bool = False,
     bus_publish_failures: int = 0,
+    stuck_fallbacks: int | None = None,
+    planner_steps: int | None = None,
 ) -> pb.Health:
     """``Health`` telemetry. ``rejected_mavlink_frames`` defaults to the sum by reason;
-    ``planner_step_ms`` are recent planner step times (see :func:`duration_stats`)."""
+    ``planner_step_ms`` are recent planner step times (see :func:`duration_stats`).
+
+    ``stuck_fallbacks`` and ``planner_steps`` are the stepwise guidance's counters
+    (:class:`~guidance_service.guidance.stepwise.GuidanceState`); ``None`` leaves the field absent
+    (a receiver shows "unknown", not 0). ``ValueError`` for a negative count.
+    """
     msg = pb.Health(
         qp_fallbacks=int(qp_fallbacks), bus_up=bool(bus_up), bus_publish_failures=int(bus_publish_failures)
     )
     _stamp(msg, vessel_id, timestamp_s, time_base)
+    if stuck_fallbacks is not None:
+        msg.stuck_fallbacks = _count(stuck_fallbacks, "stuck_fallbacks")
+    if planner_steps is not None:
+        msg.planner_steps = _count(planner_steps, "planner_steps")
     for name, link in (links or {}).items():
         entry = msg.links[name]
         entry.up = bool(link.up)

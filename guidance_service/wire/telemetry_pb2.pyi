@@ -265,7 +265,7 @@ class DurationStats(_message.Message):
     def __init__(self, count: _Optional[int] = ..., last_ms: _Optional[float] = ..., mean_ms: _Optional[float] = ..., p95_ms: _Optional[float] = ..., max_ms: _Optional[float] = ...) -> None: ...
 
 class Health(_message.Message):
-    __slots__ = ("vessel_id", "timestamp_s", "time_base", "links", "rejected_tracks_by_reason", "rejected_mavlink_frames", "rejected_mavlink_frames_by_reason", "planner_step_time", "qp_fallbacks", "bus_up", "bus_publish_failures")
+    __slots__ = ("vessel_id", "timestamp_s", "time_base", "links", "rejected_tracks_by_reason", "rejected_mavlink_frames", "rejected_mavlink_frames_by_reason", "planner_step_time", "qp_fallbacks", "bus_up", "bus_publish_failures", "stuck_fallbacks", "planner_steps")
     class LinksEntry(_message.Message):
         __slots__ = ("key", "value")
         KEY_FIELD_NUMBER: _ClassVar[int]
@@ -298,6 +298,8 @@ class Health(_message.Message):
     QP_FALLBACKS_FIELD_NUMBER: _ClassVar[int]
     BUS_UP_FIELD_NUMBER: _ClassVar[int]
     BUS_PUBLISH_FAILURES_FIELD_NUMBER: _ClassVar[int]
+    STUCK_FALLBACKS_FIELD_NUMBER: _ClassVar[int]
+    PLANNER_STEPS_FIELD_NUMBER: _ClassVar[int]
     vessel_id: str
     timestamp_s: float
     time_base: _track_pb2.TimeBase
@@ -309,7 +311,9 @@ class Health(_message.Message):
     qp_fallbacks: int
     bus_up: bool
     bus_publish_failures: int
-    def __init__(self, vessel_id: _Optional[str] = ..., timestamp_s: _Optional[float] = ..., time_base: _Optional[_Union[_track_pb2.TimeBase, str]] = ..., links: _Optional[_Mapping[str, LinkHealth]] = ..., rejected_tracks_by_reason: _Optional[_Mapping[str, int]] = ..., rejected_mavlink_frames: _Optional[int] = ..., rejected_mavlink_frames_by_reason: _Optional[_Mapping[str, int]] = ..., planner_step_time: _Optional[_Union[DurationStats, _Mapping]] = ..., qp_fallbacks: _Optional[int] = ..., bus_up: _Optional[bool] = ..., bus_publish_failures: _Optional[int] = ...) -> None: ...
+    stuck_fallbacks: int
+    planner_steps: int
+    def __init__(self, vessel_id: _Optional[str] = ..., timestamp_s: _Optional[float] = ..., time_base: _Optional[_Union[_track_pb2.TimeBase, str]] = ..., links: _Optional[_Mapping[str, LinkHealth]] = ..., rejected_tracks_by_reason: _Optional[_Mapping[str, int]] = ..., rejected_mavlink_frames: _Optional[int] = ..., rejected_mavlink_frames_by_reason: _Optional[_Mapping[str, int]] = ..., planner_step_time: _Optional[_Union[DurationStats, _Mapping]] = ..., qp_fallbacks: _Optional[int] = ..., bus_up: _Optional[bool] = ..., bus_publish_failures: _Optional[int] = ..., stuck_fallbacks: _Optional[int] = ..., planner_steps: _Optional[int] = ...) -> None: ...
 
 class Status(_message.Message):
     __slots__ = ("vessel_id", "timestamp_s", "time_base", "software_version", "config_json", "guidance_mode", "health")

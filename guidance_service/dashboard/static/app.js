@@ -119,6 +119,7 @@
     ["links", "links", true],
     ["rejected", "rejected", true],
     ["planner step", "step", true],
+    ["stuck planner", "stuck", true],
     ["bus", "bus", true],
   ];
 
@@ -191,11 +192,28 @@
       cells.step.textContent = st && st.count
         ? `${fmt(st.last, 1)} ms (mean ${fmt(st.mean, 1)}, p95 ${fmt(st.p95, 1)}, max ${fmt(st.max, 1)})`
         : "–";
+      updateStuck(cells.stuck, p);
       cells.bus.textContent = p.bus_up === null ? "–"
         : `${p.bus_up ? "up" : "DOWN"} · QP fallbacks ${p.qp_fallbacks} · publish failures ${p.bus_publish_failures}`;
       updateEncounters(card, v);
     });
     for (const stale of have.values()) stale.remove();
+  }
+
+  // stuck-planner fallbacks of the stepwise guidance: "2 of 40 steps (5.0 %)"; greyed when the
+  // health does not carry them (no health yet, or a daemon older than the field)
+  function updateStuck(cell, p) {
+    const absent = p.stuck_fallbacks === null || p.stuck_fallbacks === undefined;
+    cell.classList.toggle("absent", absent);
+    cell.classList.toggle("warn", !absent && p.stuck_fallbacks > 0);
+    cell.dataset.stuck = absent ? "" : String(p.stuck_fallbacks);
+    if (absent) {
+      cell.textContent = p.bus_up === null ? "–" : "not reported";
+      return;
+    }
+    const steps = p.planner_steps === null ? "–" : String(p.planner_steps);
+    const share = p.stuck_fallback_fraction === null ? "" : ` (${fmt(100 * p.stuck_fallback_fraction, 1, " %")})`;
+    cell.textContent = `${p.stuck_fallbacks} of ${steps} steps${share}`;
   }
 
   function updateEncounters(card, v) {

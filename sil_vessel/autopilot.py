@@ -437,6 +437,16 @@ def handle(
     return fn(p, state, msg, now_s, pose)
 
 
+def retime_failsafe(state: AutopilotState, old_timeout_s: float, new_timeout_s: float) -> AutopilotState:
+    """The same state with the failsafe deadline of a new ``setpoint_timeout_s`` (PARAM_SET).
+
+    The deadline is the last refresh plus the timeout, so it moves by the difference at once.
+    """
+    if math.isinf(state.input_deadline_s) or old_timeout_s == new_timeout_s:
+        return state
+    return dataclasses.replace(state, input_deadline_s=state.input_deadline_s - old_timeout_s + new_timeout_s)
+
+
 def tick(p: AutopilotParams, state: AutopilotState, now_s: float, pose: VesselState) -> Transition:
     """Check the setpoint failsafe at simulated time ``now_s``."""
     if state.armed and state.mode is not Mode.HOLD and now_s >= state.input_deadline_s:

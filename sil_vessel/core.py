@@ -16,6 +16,11 @@ N 1.74 N m, each reachable in both directions with the other two zero); HOLD/GUI
 achieved ``tau`` is held over the next steps; one RK4 step of the CSE1 model (4.2); then the
 telemetry due at ``t_{k+1}`` is emitted.
 
+PARAM_REQUEST_LIST / PARAM_REQUEST_READ / PARAM_SET are served from the parameter table of
+:mod:`sil_vessel.parameters`; an accepted PARAM_SET rewrites the config it mirrors and the
+autopilot limits, failsafe deadline and station keeper are rebuilt at once (the next step uses
+them).
+
 Outputs are ``(link, message)`` pairs: ``link >= 0`` that link, ``None`` every link, and a
 negative ``link`` every link except ``-1 - link`` (used to relay MISSION_ITEM_REACHED).
 """
@@ -35,6 +40,7 @@ from guidance_service.models.integrators import rk4_step
 from guidance_service.params import CSE1_THRUSTERS, ThrusterLayout
 from guidance_service.sim.scenario import Scenario
 from sil_vessel import autopilot as ap
+from sil_vessel import parameters as pm
 from sil_vessel import telemetry as tm
 from sil_vessel.autopilot import AutopilotParams, Mode
 from sil_vessel.config import SilConfig
@@ -83,16 +89,9 @@ class SilCore:
             n0, e0, h0 = sim.start_north_m, sim.start_east_m, math.radians(sim.start_heading_deg)
         self.state = VesselState(float(n0), float(e0), wrap_pi(h0), 0.0, 0.0, 0.0)
         self.step_index = 0
-        a = cfg.autopilot
-        self.ap_params = AutopilotParams(
-            system_id=cfg.mavlink.system_id,
-            component_id=cfg.mavlink.component_id,
-            setpoint_timeout_s=a.setpoint_timeout_s,
-            max_setpoint_distance_m=a.max_setpoint_distance_m,
-            max_setpoint_speed_mps=a.max_setpoint_speed_mps,
-            max_setpoint_yaw_rate_rps=a.max_setpoint_yaw_rate_rps,
-        )
-        self.ap = ap.initial_state(ap.MODE_BY_NAME[a.initial_mode], self.state)
+        self.ap_params = autopilot_params(cfg)
+        self.params = pm.table_from_config(cfg, self.tau_max)
+        self.ap = ap.initial_state(ap.MODE_BY_NAME[cfg.autopilot.initial_mode], self.state)
         o = cfg.origin
         self.origin = tm.Geodetic(o.latitude_deg, o.longitude_deg, o.altitude_m)
         self.home_ned = (self.state.north_m, self.state.east_m)
@@ -136,13 +135,14 @@ class SilCore:
     def counts(self) -> dict[str, int]:
         """The rejection counters (see :mod:`sil_vessel.telemetry`)."""
         c = self.ap.counters
+        pc = self.params.counters
         return {
-            "REJ_MALF": c.malformed + self.mission.rejected + self.malformed,
+            "REJ_MALF": c.malformed + self.mission.rejected + self.malformed + pc.rejected,
             "REJ_SIGN": self.link_signature,
             "REJ_JUNK": self.link_bad_data,
-            "REJ_UNSUP": self.link_unknown + self.unsupported,
+            "REJ_UNSUP": self.link_unknown + self.unsupported + pc.unknown,
             "REJ_MODE": c.wrong_mode,
-            "IGN_TARGET": c.not_for_us + self.not_for_us,
+            "IGN_TARGET": c.not_for_us + self.not_for_us + pc.not_for_us,
         }
 
     # ---- input --------------------------------------------------------------------------
@@ -172,6 +172,8 @@ class SilCore:
                 self.not_for_us += 1
                 return []
             return self.mission.handle(link, msg, wall_s)
+        if t in pm.PARAM_MESSAGES:
+            return self._parameter(link, msg)
         if t == "REQUEST_DATA_STREAM":
             return self._request_data_stream(link, msg)
         if t in IGNORED_MESSAGES:
@@ -233,6 +235,20 @@ class SilCore:
             self.unsupported += 1
             return [(link, _ack(cmd, ap.MAV_RESULT_UNSUPPORTED, *src))]
         return [(link, _ack(cmd, ap.MAV_RESULT_ACCEPTED, *src)), *((link, m) for m in msgs)]
+
+    def _parameter(self, link: int, msg: Any) -> Out:
+        p = self.ap_params
+        tr = pm.handle((p.system_id, p.component_id), self.params, msg)
+        self.params = tr.state
+        if tr.changed:  # the next step uses the new values
+            self.cfg = pm.config_from_table(self.cfg, tr.state)
+            self.ap_params = autopilot_params(self.cfg)
+            self.ap = ap.retime_failsafe(self.ap, p.setpoint_timeout_s, self.ap_params.setpoint_timeout_s)
+            self.keeper = StationKeeper(self.cfg.station_keeping, self.model, self.tau_max)
+        dest = None if tr.broadcast else link
+        out: Out = [(dest, _param_value(v)) for v in tr.values]
+        out.extend((None, tm.statustext(x.severity, x.text)) for x in tr.texts)
+        return out
 
     def _request_data_stream(self, link: int, msg: Any) -> Out:
         if not self._for_us(msg):
@@ -352,6 +368,23 @@ class SilCore:
     def snapshot(self) -> tuple[int, VesselState, ap.AutopilotState]:
         """``(step_index, state, autopilot state)`` - comparable between runs."""
         return (self.step_index, self.state, dataclasses.replace(self.ap))
+
+
+def autopilot_params(cfg: SilConfig) -> AutopilotParams:
+    """The autopilot's ids, failsafe timeout and setpoint limits from ``cfg``."""
+    a = cfg.autopilot
+    return AutopilotParams(
+        system_id=cfg.mavlink.system_id,
+        component_id=cfg.mavlink.component_id,
+        setpoint_timeout_s=a.setpoint_timeout_s,
+        max_setpoint_distance_m=a.max_setpoint_distance_m,
+        max_setpoint_speed_mps=a.max_setpoint_speed_mps,
+        max_setpoint_yaw_rate_rps=a.max_setpoint_yaw_rate_rps,
+    )
+
+
+def _param_value(v: pm.ParamValue) -> Any:
+    return tm.mavlink.MAVLink_param_value_message(v.name.encode(), v.value, v.param_type, v.count, v.index)
 
 
 def _ack(command: int, result: int, target_system: int = 0, target_component: int = 0) -> Any:

@@ -28,6 +28,12 @@ typed, bounds like 0.01 are reachable, and the reply carries exactly the float32
 Departures from ArduPilot: ranges are enforced (ArduPilot stores any value); ``param_type``
 must match (ArduPilot ignores it); there is no storage (a restart returns to the config).
 
+Names: ArduPilot's where one has the same role and unit - ``SYSID_THISMAV``, ``SIM_SPEEDUP``,
+``SIM_RATE_HZ`` (SITL), ``FS_TIMEOUT`` (Rover's failsafe timeout; here the setpoint failsafe of
+:mod:`sil_vessel.autopilot`), ``PSC_POS_P`` / ``PSC_VEL_P`` (position error -> velocity,
+velocity error -> acceleration, 1/s) and ``ATC_STR_ANG_P`` (heading error -> yaw rate, 1/s);
+the others are ``SIL_*`` in SI units (ArduPilot's ``ATC_STR_RAT_*`` use other units).
+
 :func:`table_from_config` builds the SIL's table from :class:`~sil_vessel.config.SilConfig`
 (ranges are those of the config fields); :func:`config_from_table` writes the writable values
 back, so the core rebuilds what uses them (failsafe timeout, setpoint limits, station keeping).

@@ -3,6 +3,10 @@
 A :class:`BezierCurve` is immutable. At construction it converts its control points to the
 power basis of eq. (5.28) (coefficients ``b_ij`` of eq. (5.30)), so position and the first three
 derivatives are Horner evaluations on plain floats: fast enough for a 100 Hz control loop.
+Each power coefficient ``sum_j b_ij P_j`` is the plain left-to-right float sum
+``0.0 + b_i0 P_0 + b_i1 P_1 + ...`` (what the builtin ``sum`` computes on CPython 3.11); for
+degree 7, the degree of every path segment, the sums are written out (the same operations, in
+the same order, without the loop).
 """
 
 from __future__ import annotations
@@ -91,18 +95,7 @@ class BezierCurve:
         if not all(math.isfinite(v) for p in pts for v in p):
             raise ValueError("Bézier control points must be finite")
         object.__setattr__(self, "points", pts)
-        rows = _power_basis_rows(len(pts) - 1)
-        cx = tuple(sum(b * pts[j][0] for j, b in row) for row in rows)
-        cy = tuple(sum(b * pts[j][1] for j, b in row) for row in rows)
-        dcx = [cx]
-        dcy = [cy]
-        for _ in range(3):
-            dcx.append(_derive(dcx[-1]))
-            dcy.append(_derive(dcy[-1]))
-        object.__setattr__(self, "_cx", cx)
-        object.__setattr__(self, "_cy", cy)
-        object.__setattr__(self, "_dcx", tuple(dcx))
-        object.__setattr__(self, "_dcy", tuple(dcy))
+        _set_coefficients(self, pts)
 
     @property
     def degree(self) -> int:
@@ -123,9 +116,7 @@ class BezierCurve:
             n = len(pts) - 1
             if n == 0:
                 return ((0.0, 0.0),)
-            pts = [
-                (n * (pts[i + 1][0] - pts[i][0]), n * (pts[i + 1][1] - pts[i][1])) for i in range(n)
-            ]
+            pts = [(n * (pts[i + 1][0] - pts[i][0]), n * (pts[i + 1][1] - pts[i][1])) for i in range(n)]
         return tuple(pts)
 
     def sample(self, s: float) -> PathSample:
@@ -151,6 +142,75 @@ class BezierCurve:
                 dx, dy = self.derivative((k + gi) * h, 1)
                 total += 0.5 * h * math.hypot(dx, dy)
         return total
+
+
+def _sum_chain(
+    rows: tuple[tuple[tuple[int, float], ...], ...], v: list[float]
+) -> tuple[tuple[float, ...], ...]:
+    """Power coefficients of one coordinate (any degree) and of its first three derivatives."""
+    c = tuple(sum(b * v[j] for j, b in row) for row in rows)
+    chain = [c]
+    for _ in range(3):
+        chain.append(_derive(chain[-1]))
+    return tuple(chain)
+
+
+def _sum_chain7(
+    x0: float, x1: float, x2: float, x3: float, x4: float, x5: float, x6: float, x7: float
+) -> tuple[tuple[float, ...], ...]:
+    """:func:`_sum_chain` for degree 7, written out: the same products and left-to-right sums of
+    (5.30) (row ``i``: ``b_ij = (-1)^(i-j) C(7,i) C(i,j)``) and ``i * c_i`` for the derivatives
+    (``1.0 * x``, ``-1.0 * x``, ``1 * c`` and ``i * c`` are written ``x``, ``-x``, ``c`` and
+    ``float(i) * c``: exact, the same bits)."""
+    c1 = 0.0 + -7.0 * x0 + 7.0 * x1
+    c2 = 0.0 + 21.0 * x0 + -42.0 * x1 + 21.0 * x2
+    c3 = 0.0 + -35.0 * x0 + 105.0 * x1 + -105.0 * x2 + 35.0 * x3
+    c4 = 0.0 + 35.0 * x0 + -140.0 * x1 + 210.0 * x2 + -140.0 * x3 + 35.0 * x4
+    c5 = 0.0 + -21.0 * x0 + 105.0 * x1 + -210.0 * x2 + 210.0 * x3 + -105.0 * x4 + 21.0 * x5
+    c6 = 0.0 + 7.0 * x0 + -42.0 * x1 + 105.0 * x2 + -140.0 * x3 + 105.0 * x4 + -42.0 * x5 + 7.0 * x6
+    c7 = 0.0 + -x0 + 7.0 * x1 + -21.0 * x2 + 35.0 * x3 + -35.0 * x4 + 21.0 * x5 + -7.0 * x6 + x7
+    e2, e3, e4, e5, e6, e7 = 2.0 * c2, 3.0 * c3, 4.0 * c4, 5.0 * c5, 6.0 * c6, 7.0 * c7
+    f3, f4, f5, f6, f7 = 2.0 * e3, 3.0 * e4, 4.0 * e5, 5.0 * e6, 6.0 * e7
+    return (
+        (0.0 + x0, c1, c2, c3, c4, c5, c6, c7),
+        (c1, e2, e3, e4, e5, e6, e7),
+        (e2, f3, f4, f5, f6, f7),
+        (f3, 2.0 * f4, 3.0 * f5, 4.0 * f6, 5.0 * f7),
+    )
+
+
+def _set_coefficients(curve: BezierCurve, pts: tuple[Point, ...]) -> None:
+    """Fill the power-basis fields of ``curve`` from its (float, finite) control points ``pts``."""
+    if len(pts) == 8:
+        (x0, y0), (x1, y1), (x2, y2), (x3, y3), (x4, y4), (x5, y5), (x6, y6), (x7, y7) = pts
+        dcx = _sum_chain7(x0, x1, x2, x3, x4, x5, x6, x7)
+        dcy = _sum_chain7(y0, y1, y2, y3, y4, y5, y6, y7)
+    else:
+        rows = _power_basis_rows(len(pts) - 1)
+        dcx = _sum_chain(rows, [p[0] for p in pts])
+        dcy = _sum_chain(rows, [p[1] for p in pts])
+    setattr_ = object.__setattr__
+    setattr_(curve, "_cx", dcx[0])
+    setattr_(curve, "_cy", dcy[0])
+    setattr_(curve, "_dcx", dcx)
+    setattr_(curve, "_dcy", dcy)
+
+
+def curve7_from_floats(pts: tuple[Point, ...]) -> BezierCurve:
+    """The degree-7 :class:`BezierCurve` with control points ``pts``, for callers whose ``pts`` is
+    already a tuple of 8 ``(float, float)`` tuples (the path planners): the constructor's
+    conversion is skipped, the result is equal. ``ValueError`` (as the constructor) unless all
+    are finite."""
+    (x0, y0), (x1, y1), (x2, y2), (x3, y3), (x4, y4), (x5, y5), (x6, y6), (x7, y7) = pts
+    # a non-finite point makes the sum non-finite; a finite sum proves all finite (else: look closer)
+    if not math.isfinite(
+        x0 + y0 + x1 + y1 + x2 + y2 + x3 + y3 + x4 + y4 + x5 + y5 + x6 + y6 + x7 + y7
+    ) and not all(math.isfinite(v) for p in pts for v in p):
+        raise ValueError("Bézier control points must be finite")
+    curve = object.__new__(BezierCurve)
+    object.__setattr__(curve, "points", pts)
+    _set_coefficients(curve, pts)
+    return curve
 
 
 def sample_from_derivatives(

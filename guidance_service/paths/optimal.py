@@ -90,14 +90,14 @@ violating the constraints by more than ``qp_tol_m``, the pragmatic points are us
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from math import comb
 
 import numpy as np
 import qpsolvers
 
-from guidance_service.frames import bearing_rad, body_to_ned, ned_to_body
+from guidance_service.frames import bearing_rad, body_to_ned
 from guidance_service.paths.bezier import BezierCurve, Point
 from guidance_service.paths.params import PathParams
 from guidance_service.paths.pragmatic import (
@@ -250,8 +250,9 @@ def segment_energy(points: Sequence[Point]) -> float:
     return float(cn @ ENERGY_H @ cn + ce @ ENERGY_H @ ce)
 
 
-def build_segment_qp(prev: Sequence[Point], start: Point, end: Point, params: PathParams) -> SegmentQp:
-    """Set up the QP (5.42) for the segment ``start -> end`` after the segment ``prev``."""
+def _setup(prev: Sequence[Point], start: Point, end: Point, params: PathParams) -> tuple:
+    """The fields of :class:`SegmentQp` (in order), then ``cos psi, sin psi``: :func:`build_segment_qp`
+    without the dataclass, for :func:`optimal_segment`."""
     check_join(prev, start, params)
     q0, q1, q2, q3 = c3_join(prev)
     on, oe = q0
@@ -270,47 +271,85 @@ def build_segment_qp(prev: Sequence[Point], start: Point, end: Point, params: Pa
         (en - d6 * un, ee - d6 * ue),
         (en, ee),
     )
-    a1, l1 = ned_to_body(q1[0] - on, q1[1] - oe, psi)
-    a2, l2 = ned_to_body(q2[0] - on, q2[1] - oe, psi)
-    a3, l3 = ned_to_body(q3[0] - on, q3[1] - oe, psi)
+    # frames.ned_to_body of Q_1..Q_3 relative to Q_0, written out with one cos/sin of psi
+    c, s = math.cos(psi), math.sin(psi)
+    n1, e1 = q1[0] - on, q1[1] - oe
+    n2, e2 = q2[0] - on, q2[1] - oe
+    n3, e3 = q3[0] - on, q3[1] - oe
+    a1, l1 = c * n1 + s * e1, -s * n1 + c * e1
+    a2, l2 = c * n2 + s * e2, -s * n2 + c * e2
+    a3, l3 = c * n3 + s * e3, -s * n3 + c * e3
     along = (0.0, a1, a2, a3, length - d4, length - d5, length - d6, length)  # Q4..Q6 on the leg (5.34)
     lateral = (0.0, l1, l2, l3, 0.0, 0.0, 0.0, 0.0)
     half = 0.5 * params.corridor_width_m
     eps = params.curvature_eps_m
     reason = None
     mode = params.qp_mode
+    # q = 2 E^T H c_0 for c_0 = (0, c1, c2, c3, 0, 0, 0, c7) (_linear_term, written out); q and h
+    # are views of one array (one numpy call), as the solver wants them: float64, contiguous
+    (r0, r1, r2, r3), (t0, t1, t2, t3), (u0, u1, u2, u3) = _QF_ROWS
     if mode == "longitudinal":
         sign = 1.0
-        q = _linear_term(a1, a2, a3, length)
         L = length
-        h = (
-            *(0.0, 0.0),  # (5.38)
-            *(half - L, half - 3.0 * L, half - 7.0 * L),  # (5.40), b_3 corrected
-            *(L - eps, 3.0 * L - eps, 7.0 * L - eps),  # (5.41), b_7 and b_8 corrected
-            *(2.0 * L, 4.0 * L, 0.0),  # (5.38)
+        h4, h5, h6 = half - L, half - 3.0 * L, half - 7.0 * L  # (5.40), b_3 corrected
+        h7, h8, h9 = L - eps, 3.0 * L - eps, 7.0 * L - eps  # (5.41), b_7 and b_8 corrected
+        h10, h11 = 2.0 * L, 4.0 * L  # (5.38), with rows 1, 2 (0, 0) and row 11 (0)
+        h = (0.0, 0.0, h4, h5, h6, h7, h8, h9, h10, h11, 0.0)
+        qh = np.array(
+            (
+                r0 * a1 + r1 * a2 + r2 * a3 + r3 * L,
+                t0 * a1 + t1 * a2 + t2 * a3 + t3 * L,
+                u0 * a1 + u1 * a2 + u2 * a3 + u3 * L,
+                0.0,
+                0.0,
+                h4,
+                h5,
+                h6,
+                h7,
+                h8,
+                h9,
+                h10,
+                h11,
+                0.0,
+            )
         )
-        problem = qpsolvers.Problem(QP_P, q, _G_LONG, np.array(h))
+        problem = qpsolvers.Problem(QP_P, qh[:3], _G_LONG, qh[3:])
         rows = _G_LONG_ROWS
     elif mode == "lateral":
         sign = -1.0 if l3 < 0.0 else 1.0
-        q = _linear_term(sign * l1, sign * l2, sign * l3, 0.0)
+        z1, z2, z3 = sign * l1, sign * l2, sign * l3
         h = (0.0, 0.0, 0.0, 0.0, 0.0, min(abs(l3), half), half)
-        problem = qpsolvers.Problem(QP_P, q, _G_LAT, np.array(h))
+        qh = np.array(
+            (
+                r0 * z1 + r1 * z2 + r2 * z3 + r3 * 0.0,
+                t0 * z1 + t1 * z2 + t2 * z3 + t3 * 0.0,
+                u0 * z1 + u1 * z2 + u2 * z3 + u3 * 0.0,
+                *h,
+            )
+        )
+        problem = qpsolvers.Problem(QP_P, qh[:3], _G_LAT, qh[3:])
         rows = _G_LAT_ROWS
         if d6 < eps:
             reason = f"infeasible: Q_1' only {d6:.3g} m past the waypoint < curvature_eps_m={eps} (5.41)"
     else:
         raise ValueError(f"unknown qp_mode {mode!r}")
-    return SegmentQp(problem, mode, pts, psi, length, sign, along, lateral, rows, h, reason)
+    return problem, mode, pts, psi, length, sign, along, lateral, rows, h, reason, c, s
 
 
-def solve_segment_qp(qp: SegmentQp, params: PathParams) -> tuple[np.ndarray | None, str | None]:
-    """Solve ``qp`` with ``params.qp_solver``: ``(z, None)``, or ``(None, reason)`` on failure."""
-    if qp.infeasible_reason is not None:
-        return None, qp.infeasible_reason
-    pr = qp.problem
+def build_segment_qp(prev: Sequence[Point], start: Point, end: Point, params: PathParams) -> SegmentQp:
+    """Set up the QP (5.42) for the segment ``start -> end`` after the segment ``prev``."""
+    return SegmentQp(*_setup(prev, start, end, params)[:11])
+
+
+def _solve(
+    problem: qpsolvers.Problem,
+    rows: tuple[tuple[float, float, float], ...],
+    bounds: tuple[float, ...],
+    params: PathParams,
+) -> tuple[np.ndarray | None, str | None]:
+    """:func:`solve_segment_qp` of a feasible-looking QP given by its parts."""
     try:
-        sol = qpsolvers.solve_problem(pr, solver=params.qp_solver)
+        sol = qpsolvers.solve_problem(problem, solver=params.qp_solver)
     except Exception as exc:  # any back-end failure becomes a counted fallback
         return None, f"solver error: {type(exc).__name__}: {exc}"
     x = sol.x
@@ -321,10 +360,17 @@ def solve_segment_qp(qp: SegmentQp, params: PathParams) -> tuple[np.ndarray | No
     x0, x1, x2 = x.tolist()
     if not (math.isfinite(x0) and math.isfinite(x1) and math.isfinite(x2)):
         return None, "non-finite solution"
-    viol = max(g0 * x0 + g1 * x1 + g2 * x2 - hi for (g0, g1, g2), hi in zip(qp.rows, qp.bounds, strict=True))
+    viol = max([g0 * x0 + g1 * x1 + g2 * x2 - hi for (g0, g1, g2), hi in zip(rows, bounds, strict=True)])
     if viol > params.qp_tol_m:
         return None, f"solution violates the constraints by {viol:.3g} m"
     return x, None
+
+
+def solve_segment_qp(qp: SegmentQp, params: PathParams) -> tuple[np.ndarray | None, str | None]:
+    """Solve ``qp`` with ``params.qp_solver``: ``(z, None)``, or ``(None, reason)`` on failure."""
+    if qp.infeasible_reason is not None:
+        return None, qp.infeasible_reason
+    return _solve(qp.problem, qp.rows, qp.bounds, params)
 
 
 def optimal_segment(prev: Sequence[Point], start: Point, end: Point, params: PathParams) -> SegmentResult:
@@ -332,11 +378,42 @@ def optimal_segment(prev: Sequence[Point], start: Point, end: Point, params: Pat
 
     Falls back to the pragmatic points (5.34) when the QP fails; ``start`` must be ``prev[7]``.
     """
-    qp = build_segment_qp(prev, start, end, params)
-    z, reason = solve_segment_qp(qp, params)
+    return _optimal_segment(prev, start, end, params, BezierCurve)
+
+
+def _optimal_segment(
+    prev: Sequence[Point],
+    start: Point,
+    end: Point,
+    params: PathParams,
+    curve: Callable[[tuple[Point, ...]], BezierCurve],
+) -> SegmentResult:
+    """:func:`optimal_segment`, the curve built by ``curve`` (``BezierCurve``, or
+    ``bezier.curve7_from_floats`` when ``prev`` holds Python floats: a segment's points)."""
+    problem, mode, pts, _, _, sign, along, lateral, rows, h, reason, c, s = _setup(prev, start, end, params)
+    z = None
+    if reason is None:
+        z, reason = _solve(problem, rows, h, params)
     if z is None:
-        return SegmentResult(BezierCurve(qp.points), False, reason, params.qp_solver)
-    pts = qp.control_points(z)
-    if not all(math.isfinite(v) for p in pts for v in p):  # cannot happen for finite z; be explicit
-        return SegmentResult(BezierCurve(qp.points), False, "non-finite control points", params.qp_solver)
-    return SegmentResult(BezierCurve(pts), True, None, params.qp_solver)
+        return SegmentResult(curve(pts), False, reason, params.qp_solver)
+    # SegmentQp.control_points (frames.body_to_ned with the same cos/sin), written out
+    z0, z1, z2 = z.tolist()
+    on, oe = pts[0]
+    if mode == "longitudinal":
+        a4, a5, a6 = z0, z1, z2
+        l4, l5, l6 = lateral[4], lateral[5], lateral[6]
+    else:
+        a4, a5, a6 = along[4], along[5], along[6]
+        l4, l5, l6 = sign * z0, sign * z1, sign * z2
+    out = (
+        *pts[:4],
+        (on + (c * a4 - s * l4), oe + (s * a4 + c * l4)),
+        (on + (c * a5 - s * l5), oe + (s * a5 + c * l5)),
+        (on + (c * a6 - s * l6), oe + (s * a6 + c * l6)),
+        pts[7],
+    )
+    try:
+        seg = curve(out)
+    except ValueError:  # cannot happen for finite z; be explicit
+        return SegmentResult(curve(pts), False, "non-finite control points", params.qp_solver)
+    return SegmentResult(seg, True, None, params.qp_solver)

@@ -23,10 +23,10 @@ from guidance_service.paths.bezier import (
     BezierCurve,
     PathSample,
     Point,
-    power_basis_matrix,
+    curve7_from_floats,
     sample_from_derivatives,
 )
-from guidance_service.paths.optimal import SegmentResult, optimal_segment
+from guidance_service.paths.optimal import SegmentResult, _optimal_segment
 from guidance_service.paths.params import PathParams
 from guidance_service.paths.pragmatic import leg_length, pragmatic_points, straight_points
 
@@ -38,47 +38,60 @@ def plan_segment(prev: BezierCurve | None, start: Point, end: Point, params: Pat
     ``ValueError``) and the new segment starts exactly there. ``params.method`` selects the QP
     (with pragmatic fallback, reported in the result) or the pragmatic approach.
     """
+    # the control points built here are Python floats (a segment's points, floats of the waypoints),
+    # so the curves skip the constructor's conversion (bezier.curve7_from_floats, the same curve)
     if prev is None:
         leg_length(start, end, params)
-        return SegmentResult(BezierCurve(straight_points(start, end)), False, None, "none")
+        return SegmentResult(curve7_from_floats(straight_points(start, end)), False, None, "none")
     if prev.degree != 7:
         raise ValueError(f"the previous segment must have degree 7, got {prev.degree}")
     if params.method == "pragmatic":
-        curve = BezierCurve(pragmatic_points(prev.points, start, end, params))
+        curve = curve7_from_floats(pragmatic_points(prev.points, start, end, params))
         return SegmentResult(curve, False, None, "none")
-    return optimal_segment(prev.points, start, end, params)
+    return _optimal_segment(prev.points, start, end, params, curve7_from_floats)
 
 
 _JOINT_TOL_M = 1e-9
-_M7 = power_basis_matrix(7)
-# the non-zero entries (j, b_ij) of each row of (5.30) (lower triangular): math.fsum is exact and
-# returns +0.0 for a zero sum, so leaving out the exact zero products changes no bit
-_M7_ROWS = tuple(tuple((j, b) for j, b in enumerate(row) if b != 0.0) for row in _M7)
 
 Coeffs = tuple[tuple[float, ...], ...]
 
 
-def _chain(coef: tuple[float, ...]) -> Coeffs:
-    """``coef`` and the coefficients of its first three derivatives."""
-    d1 = tuple([i * coef[i] for i in range(1, 8)])
-    d2 = tuple([i * d1[i] for i in range(1, 7)])
-    d3 = tuple([i * d2[i] for i in range(1, 6)])
-    return (coef, d1, d2, d3)
+def _fsum_chain7(
+    x0: float, x1: float, x2: float, x3: float, x4: float, x5: float, x6: float, x7: float
+) -> Coeffs:
+    """Power-basis coefficients (5.28)/(5.30) of one coordinate of a degree-7 segment, each the
+    exactly rounded sum (:func:`math.fsum`) of the products ``b_ij P_j`` over the non-zero
+    ``b_ij = (-1)^(i-j) C(7,i) C(i,j)``, and the coefficients of its first three derivatives
+    (``i * c_i``). ``math.fsum`` of the one term ``x0`` is ``0.0 + x0`` (exact; a zero sum is
+    +0.0 either way); ``1.0 * x``, ``-1.0 * x``, ``1 * c`` and ``i * c`` are written ``x``, ``-x``,
+    ``c`` and ``float(i) * c`` (exact, the same bits)."""
+    fsum = math.fsum
+    c1 = fsum((-7.0 * x0, 7.0 * x1))
+    c2 = fsum((21.0 * x0, -42.0 * x1, 21.0 * x2))
+    c3 = fsum((-35.0 * x0, 105.0 * x1, -105.0 * x2, 35.0 * x3))
+    c4 = fsum((35.0 * x0, -140.0 * x1, 210.0 * x2, -140.0 * x3, 35.0 * x4))
+    c5 = fsum((-21.0 * x0, 105.0 * x1, -210.0 * x2, 210.0 * x3, -105.0 * x4, 21.0 * x5))
+    c6 = fsum((7.0 * x0, -42.0 * x1, 105.0 * x2, -140.0 * x3, 105.0 * x4, -42.0 * x5, 7.0 * x6))
+    c7 = fsum((-x0, 7.0 * x1, -21.0 * x2, 35.0 * x3, -35.0 * x4, 21.0 * x5, -7.0 * x6, x7))
+    e2, e3, e4, e5, e6, e7 = 2.0 * c2, 3.0 * c3, 4.0 * c4, 5.0 * c5, 6.0 * c6, 7.0 * c7
+    f3, f4, f5, f6, f7 = 2.0 * e3, 3.0 * e4, 4.0 * e5, 5.0 * e6, 6.0 * e7
+    return (
+        (0.0 + x0, c1, c2, c3, c4, c5, c6, c7),
+        (c1, e2, e3, e4, e5, e6, e7),
+        (e2, f3, f4, f5, f6, f7),
+        (f3, 2.0 * f4, 3.0 * f5, 4.0 * f6, 5.0 * f7),
+    )
 
 
 def _power_coefficients(seg: BezierCurve) -> tuple[Coeffs, Coeffs]:
     """Power-basis coefficients (5.28)/(5.30) of ``x, x^s, x^ss, x^sss`` and the same for ``y``
     (each coefficient an exactly rounded sum, :func:`math.fsum`)."""
-    xs = [p[0] for p in seg.points]
-    ys = [p[1] for p in seg.points]
-    fsum = math.fsum
-    cx = tuple([fsum([b * xs[j] for j, b in row]) for row in _M7_ROWS])
-    cy = tuple([fsum([b * ys[j] for j, b in row]) for row in _M7_ROWS])
-    return _chain(cx), _chain(cy)
+    (x0, y0), (x1, y1), (x2, y2), (x3, y3), (x4, y4), (x5, y5), (x6, y6), (x7, y7) = seg.points
+    return _fsum_chain7(x0, x1, x2, x3, x4, x5, x6, x7), _fsum_chain7(y0, y1, y2, y3, y4, y5, y6, y7)
 
 
 def _check_segment(k: int, seg: BezierCurve, prev: BezierCurve | None) -> None:
-    if not isinstance(seg, BezierCurve) or seg.degree != 7:
+    if not isinstance(seg, BezierCurve) or len(seg.points) != 8:
         raise ValueError(f"segment {k} must be a degree-7 BezierCurve")
     if prev is not None:
         a, b = prev.points[-1], seg.points[0]
@@ -230,19 +243,16 @@ class Path:
             s = 0.0
         else:
             raise ValueError("sigma is NaN")
-        cx, cy = self._coeffs[k]
-        xs = ys = 0.0
-        for a in reversed(cx[1]):  # _horner, inlined (the arrival-time estimate calls this 8 times)
-            xs = xs * s + a
-        for a in reversed(cy[1]):
-            ys = ys * s + a
+        (_, (a1, a2, a3, a4, a5, a6, a7), (b2, b3, b4, b5, b6, b7), _), cy = self._coeffs[k]
+        _, (c1, c2, c3, c4, c5, c6, c7), (d2, d3, d4, d5, d6, d7), _ = cy
+        # Horner, written out (the arrival-time estimate calls this 8 times a step): the loop's
+        # first step 0.0 * s + a is a itself, as no coefficient is -0.0 (math.fsum gives +0.0)
+        xs = (((((a7 * s + a6) * s + a5) * s + a4) * s + a3) * s + a2) * s + a1
+        ys = (((((c7 * s + c6) * s + c5) * s + c4) * s + c3) * s + c2) * s + c1
         q = xs * xs + ys * ys
         if q > 1e-18:
-            xss = yss = 0.0
-            for a in reversed(cx[2]):
-                xss = xss * s + a
-            for a in reversed(cy[2]):
-                yss = yss * s + a
+            xss = ((((b7 * s + b6) * s + b5) * s + b4) * s + b3) * s + b2
+            yss = ((((d7 * s + d6) * s + d5) * s + d4) * s + d3) * s + d2
             return xs, ys, (xs * yss - ys * xss) / q
         return xs, ys, 0.0
 

@@ -54,3 +54,45 @@ def test_assess_indexed_returns_the_encounters_of_assess_and_their_positions(obs
     assert [obs[k].id for k in positions] == [e.obstacle_id for e in encounters]
     # the column form gives the same answer
     assert assess_indexed(own, ObstacleArrays.of(obs)) == (encounters, positions)
+
+
+def _ring(n: int, r: float) -> list[Obstacle]:
+    """n obstacles on and around the assessment range ``r`` of own ship at (1, -2): exactly on the
+    circle, one ulp inside and outside it, on the box corners and beyond (every prune test)."""
+    out = []
+    for k in range(n):
+        a = 2.0 * math.pi * k / n
+        rr = (r, math.nextafter(r, 0.0), math.nextafter(r, 99.0), r * math.sqrt(2.0), 0.5 * r, 2.0 * r)[k % 6]
+        out.append(
+            Obstacle(f"o{k}", 1.0 + rr * math.cos(a), -2.0 + rr * math.sin(a), 0.1 * math.sin(a), 0.1, 0.5)
+        )
+    out.append(Obstacle("edge", 1.0 + r, -2.0, -0.1, 0.0, 0.5))
+    out.append(Obstacle("edge2", 1.0, math.nextafter(-2.0 - r, -99.0), 0.0, 0.1, 3.0))
+    return out
+
+
+@pytest.mark.parametrize("n", [5, 40, 95, 96, 97, 300])
+def test_assess_indexed_on_columns_equals_assess_on_objects_for_few_and_many(n):
+    """Few obstacles are pruned on plain floats, many with numpy; few angles are wrapped one by
+    one, many with numpy: the answers are the same."""
+    from guidance_service.encounters.params import EncounterParams
+
+    params = EncounterParams()
+    obs = tuple(_ring(n, params.assessment_range_m))
+    own = OwnShip(1.0, -2.0, 2.0, -0.15, 0.05)
+    first = assess(own, obs, params)
+    previous = {e.obstacle_id: e for e in first}
+    for prev in (None, previous):
+        encounters, positions = assess_indexed(own, ObstacleArrays.of(obs), params, prev)
+        assert encounters == assess(own, obs, params, prev)
+        assert positions == tuple(k for k, o in enumerate(obs) if o.id in {e.obstacle_id for e in encounters})
+        assert encounters == assess(own, list(obs), params, prev) == assess(own, iter(obs), params, prev)
+
+
+@pytest.mark.parametrize("n", [3, 200])
+def test_duplicate_ids_raise_the_same_error_for_few_and_many(n):
+    obs = [Obstacle(f"o{k % (n - 1)}", 0.01 * k, 0.0, 0.1, 0.0, 0.5) for k in range(n)]
+    own = OwnShip(0.0, 0.0, 0.0, 0.1, 0.0)
+    for form in (tuple(obs), ObstacleArrays.of(obs)):
+        with pytest.raises(ValueError, match="duplicate obstacle id 'o0'"):
+            assess_indexed(own, form)

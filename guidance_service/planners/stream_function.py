@@ -138,17 +138,10 @@ from guidance_service.encounters.types import Encounter, Role, Situation
 from guidance_service.frames import angle_diff, bearing_rad
 from guidance_service.params.schema import ParamError, field_spec
 from guidance_service.planners.base import PlannerInput, PlannerStep, Variant, encounter_states
-from guidance_service.planners.colregs_filter import (
-    _narrow,
-    _not_ahead_of_bow_state,
-    acted_on,
-    gives_way,
-    no_port_turn,
-    within_course,
-)
-from guidance_service.planners.vortex import stand_on_acts_radius, vortex_strengths
+from guidance_service.planners.colregs_filter import acted_on, no_port_turn, within_course
+from guidance_service.planners.vortex import _strength_pairs, stand_on_acts_radius, vortex_strengths
 from guidance_service.world import Obstacle, OwnShip, Workspace
-from guidance_service.world.obstacles import ObstacleArrays, obstacle_values
+from guidance_service.world.obstacles import ObstacleArrays, ObstacleState, obstacle_values
 
 #: fraction of |b - z_t| to which the circle radius is clamped when the target is near an obstacle
 _TARGET_CLAMP = 0.9
@@ -528,46 +521,55 @@ def _blocked(
     ``d0 = zc - b``, minimum over ``s``; (ii) it lies inside the keep-out circle now or at
     ``dt_pred`` (the runner's ``step_dt_s``); (iii) it lies inside ``|z - b| < a`` while ``zc``
     is outside that circle (``r2w`` = the candidates' ``|z - b|^2``; (ii) and (iii) are skipped
-    when it is None). With many obstacles, those that cannot reach any candidate (``reach`` =
-    longest step, ``t_max`` = longest step time) are skipped first. With ``delay`` (per
-    candidate, seconds: own ship turning first, almost stopped) own ship stays at ``zc`` for
-    ``delay`` while the obstacle moves (``rel(t) = d0 - v t``), and (i) starts from
-    ``d0 - v delay``.
+    when it is None). With ``delay`` (per candidate, seconds: own ship turning first, almost
+    stopped) own ship stays at ``zc`` for ``delay`` while the obstacle moves
+    (``rel(t) = d0 - v t``), and (i) starts from ``d0 - v delay``. The relative positions of
+    all checks are stacked and their squared distances compared with ``(r + clearance)^2`` in
+    one operation. (``reach`` and ``t_max``, the longest step and step time, are unused: every
+    obstacle of ``field`` is checked.)
     """
-    v, keep2, a2 = field.v, field.keep2, field.a2
-    if field.size > 4:
-        lim = np.sqrt(keep2)
-        if field.moving:
-            lim += np.abs(v) * max(t_max, dt_pred)
-        if r2w is not None:
-            np.maximum(lim, np.sqrt(a2), out=lim)
-        near = np.flatnonzero(np.sqrt(r2c) - lim <= reach)
-        if near.size == 0:
-            return np.zeros(step_vec.shape[0], dtype=bool)
-        if near.size < field.size:
-            v, keep2, a2, d0, r2c = v[near], keep2[near], a2[near], d0[near], r2c[near]
-            r2w = None if r2w is None else r2w[:, near]
-    w = step_vec[:, None] - v * t_w[:, None] if field.moving else step_vec[:, None]
+    v, keep2 = field.v, field.keep2
+    moving = field.moving
+    n, k = step_vec.shape[0], d0.shape[0]
+    turning = delay is not None and moving
+    predicted = r2w is not None and moving and dt_pred > 0.0
+    rel = np.empty((1 + turning + predicted, n, k), dtype=complex)
+    if moving:
+        w = v * t_w[:, None]
+        np.subtract(step_vec[:, None], w, out=w)
+    else:
+        w = step_vec[:, None]
     ww = (w * w.conj()).real
     np.maximum(ww, _TINY, out=ww)
-    start = d0 if delay is None or not field.moving else d0 - v * delay[:, None]
-    s = (w * (-start.conj())).real
+    start = d0 - v * delay[:, None] if turning else d0
+    s = (w * start.conj()).real  # = -(w conj(-start)): s' = -s
     s /= ww
-    np.maximum(s, 0.0, out=s)
-    np.minimum(s, 1.0, out=s)
-    m = w * s
-    m += start
-    hit = (m * m.conj()).real < keep2
-    if delay is not None and field.moving:  # the turn: own ship at zc, the obstacle moving
-        vv = np.maximum((v * v.conj()).real, _TINY)
-        t1 = np.minimum(np.maximum((d0 * v.conj()).real / vv, 0.0), delay[:, None])  # = clip
-        m1 = d0 - v * t1
-        hit |= (m1 * m1.conj()).real < keep2
-    if r2w is not None:
-        hit |= r2w < np.where(r2c >= a2, a2, keep2)  # (iii), else (ii) now
-        if field.moving and dt_pred > 0.0:
-            pred = (step_vec[:, None] + d0) - v * dt_pred  # candidate - predicted centre
-            hit |= (pred * pred.conj()).real < keep2
+    np.minimum(s, 0.0, out=s)
+    np.maximum(s, -1.0, out=s)
+    m = rel[0]
+    np.multiply(w, s, out=m)
+    np.subtract(start, m, out=m)  # d0 + s' (step - v t_w), s' in [0, 1]
+    if turning:  # the turn: own ship at zc, the obstacle moving
+        vv = (v * v.conj()).real
+        np.maximum(vv, _TINY, out=vv)
+        t1 = (d0 * v.conj()).real
+        t1 /= vv
+        np.maximum(t1, 0.0, out=t1)
+        m1 = rel[1]
+        np.minimum(t1, delay[:, None], out=m1.real)
+        m1.imag = 0.0
+        np.multiply(v, m1, out=m1)
+        np.subtract(d0, m1, out=m1)
+    if predicted:
+        pred = rel[-1]
+        np.add(step_vec[:, None], d0, out=pred)
+        pred -= v * dt_pred  # candidate - predicted centre
+    r2 = (rel * rel.conj()).real
+    hit = r2 < keep2
+    if r2w is None:
+        return hit.any(axis=(0, 2))
+    hit = hit.any(axis=0)
+    hit |= r2w < np.where(r2c >= field.a2, field.a2, keep2)  # (iii), else (ii) now
     return hit.any(axis=1)
 
 
@@ -577,14 +579,14 @@ def _strengths_for(
     if variant == Variant.ORIGINAL or keep.size == 0:
         return np.zeros(keep.size), ()
     idx = keep.tolist()
-    choices = vortex_strengths(inp.own, inp.obstacles, inp.encounters, params, inp.target, sink, idx)
-    cv = np.array([c.strength for c in choices], dtype=float)
     obstacles = inp.obstacles
+    choices = _strength_pairs(inp.own, obstacles, inp.encounters, params, inp.target, sink, idx)
+    cv = np.array([c for c, _ in choices], dtype=float)
     ids = obstacles.ids if isinstance(obstacles, ObstacleArrays) else None
     notes = tuple(
-        f"vortex {obstacles[k].id if ids is None else ids[k]}={c.strength:+.3f} ({c.reason})"
-        for k, c in zip(idx, choices, strict=True)
-        if c.strength != 0.0
+        f"vortex {obstacles[k].id if ids is None else ids[k]}={c:+.3f} ({why})"
+        for k, (c, why) in zip(idx, choices, strict=True)
+        if c != 0.0
     )
     return cv, notes
 
@@ -605,42 +607,133 @@ def _colregs_rules(
       (:func:`~guidance_service.planners.vortex.stand_on_acts`), then no turn to port for a
       vessel on the port side. The vortex of such an encounter is zero until 17(b) (vortex.py),
       but the circle-theorem flow alone would bend the course.
+
+    The candidates are narrowed as a Python list of flags; the not-ahead-of-bow rule evaluates
+    the along-track distance (plain floats, the same operations) only at the candidates whose
+    segment crosses the course line.
     """
-    course = inp.own.course_rad
-    dn, de = step_vec.real, step_vec.imag
-    reach = float(np.abs(step_vec).max()) if step_vec.size else 0.0
-    origin = inp.current_waypoint
-    notes: list[str] = []
-    acted, states = encounter_states(inp, acted_on)
-    active = []
-    for enc, state in zip(acted, states, strict=True):  # with an obstacle that is not static
-        if state is not None:
-            speed = math.hypot(state[2], state[3])  # Obstacle.speed_mps
-            if speed >= params.static_speed_mps:
-                active.append((enc, state, speed))
+    active = _active_encounters(inp, params.static_speed_mps)
     if not active:
         return admissible, ()
-    giving_way = [e.obstacle_id for e, _, _ in active if gives_way(e) and e.cpa_m < params.suspend_cpa_m]
-    kept = int(np.count_nonzero(admissible))
+    suspend = params.suspend_cpa_m
+    giving_way = [
+        e.obstacle_id
+        for e, _, _ in active
+        if (
+            e.situation is Situation.HEAD_ON
+            or e.situation is Situation.OVERTAKING
+            or (e.situation is Situation.CROSSING and e.role is Role.GIVE_WAY)
+        )
+        and e.cpa_m < suspend
+    ]  # colregs_filter.gives_way
+    course = inp.own.course_rad
+    dn, de = step_vec.real, step_vec.imag
+    reach = -1.0
+    origin_n, origin_e = inp.current_waypoint
+    bow_ok = params.give_way_not_ahead
+    notes: list[str] = []
+    allowed: list[bool] = []
+    kept = -1
+    changed = False
+    dn_l: list[float] = []
+    de_l: list[float] = []
     for enc, state, speed in active:
         oid = enc.obstacle_id
         sit = enc.situation
         if sit is Situation.OVERTAKEN or (sit is Situation.CROSSING and enc.role is Role.STAND_ON):
             if stand_on_acts_radius(state[4], enc, params):
-                if enc.relative_bearing_rad < 0.0:
-                    rule = no_port_turn(course, dn, de)
-                    admissible, kept = _narrow(admissible, kept, rule, oid, "Rule 17(c) no port turn", notes)
+                if enc.relative_bearing_rad >= 0.0:
+                    continue
+                name = "Rule 17(c) no port turn"
+                rule = no_port_turn(course, dn, de)
             elif giving_way:
                 notes.append(f"{oid}: Rule 17(a) suspended, giving way to {', '.join(giving_way)}")
+                continue
             elif params.stand_on_half_angle_deg < 90.0:
+                name = "Rule 17(a) keep course"
                 half = math.radians(params.stand_on_half_angle_deg)
-                cone = within_course(course, half, dn, de, admissible)
-                admissible, kept = _narrow(admissible, kept, cone, oid, "Rule 17(a) keep course", notes)
-        elif params.give_way_not_ahead and sit in (Situation.CROSSING, Situation.OVERTAKING):
-            rule = _not_ahead_of_bow_state(origin, dn, de, state, speed, inp.step_dt_s, reach)
+                among = np.array(allowed, dtype=bool) if changed else admissible
+                rule = within_course(course, half, dn, de, among)
+            else:
+                continue
+            if kept < 0:
+                allowed = admissible.tolist()
+                kept = allowed.count(True)
+            removed = [j for j, (a, r) in enumerate(zip(allowed, rule.tolist(), strict=True)) if a and not r]
+        elif bow_ok and (sit is Situation.CROSSING or sit is Situation.OVERTAKING):
             name = "Rule 15 not ahead of bow" if sit is Situation.CROSSING else "Rule 13 not ahead of bow"
-            admissible, kept = _narrow(admissible, kept, rule, oid, name, notes)
-    return admissible, tuple(notes)
+            if kept < 0:
+                allowed = admissible.tolist()
+                kept = allowed.count(True)
+            # colregs_filter._not_ahead_of_bow_state: the same operations, along-track distance
+            # only where the segment crosses the course line
+            un = state[2] / speed
+            ue = state[3] / speed
+            rn0 = origin_n - state[0]
+            re0 = origin_e - state[1]
+            c0 = un * re0 - ue * rn0
+            if reach < 0.0:
+                reach = float(np.abs(step_vec).max()) if step_vec.size else 0.0
+            if abs(c0) > reach or c0 == 0.0 or c0 != c0:  # keeps every candidate
+                if not kept:
+                    notes.append(f"{oid}: {name} would remove all candidates, skipped")
+                continue
+            c1 = c0 + (un * de - ue * dn)
+            crossing = np.flatnonzero(c1 <= 0.0 if c0 > 0.0 else c1 >= 0.0).tolist()
+            if not crossing:
+                if not kept:
+                    notes.append(f"{oid}: {name} would remove all candidates, skipped")
+                continue
+            if not dn_l:
+                dn_l, de_l = dn.tolist(), de.tolist()
+            c1_l = c1.tolist()
+            removed = []
+            for j in crossing:
+                s = min(max(c0 / (c0 - c1_l[j]), 0.0), 1.0)
+                along = un * (rn0 + s * dn_l[j]) + ue * (re0 + s * de_l[j]) - s * speed * inp.step_dt_s
+                if along > 0.0 and allowed[j]:
+                    removed.append(j)
+        else:
+            continue
+        k = kept - len(removed)
+        if not k:
+            notes.append(f"{oid}: {name} would remove all candidates, skipped")
+            continue
+        if removed:
+            notes.append(f"{oid}: {name} removed {len(removed)}")
+            for j in removed:
+                allowed[j] = False
+            kept = k
+            changed = True
+    return (np.array(allowed, dtype=bool) if changed else admissible), tuple(notes)
+
+
+def _active_encounters(
+    inp: PlannerInput, static_speed_mps: float
+) -> list[tuple[Encounter, ObstacleState, float]]:
+    """The acted-on encounters (:func:`~guidance_service.planners.colregs_filter.acted_on`) whose
+    obstacle exists and is not static, with its state and speed (:func:`encounter_states`)."""
+    encounters = inp.encounters
+    index = inp.encounter_index
+    obstacles = inp.obstacles
+    none_sit, none_role = Situation.NONE, Role.NONE
+    if len(index) == len(encounters) and isinstance(obstacles, ObstacleArrays):
+        picked = [
+            (e, k)
+            for e, k in zip(encounters, index, strict=True)
+            if e.situation is not none_sit and (e.role is not none_role or e.risk)
+        ]
+        states = obstacles.states([k for _, k in picked])
+        chosen = [e for e, _ in picked]
+    else:
+        chosen, states = encounter_states(inp, acted_on)
+    out = []
+    for enc, state in zip(chosen, states, strict=True):
+        if state is not None:
+            speed = math.hypot(state[2], state[3])  # Obstacle.speed_mps
+            if speed >= static_speed_mps:
+                out.append((enc, state, speed))
+    return out
 
 
 def _check_input(inp: PlannerInput) -> None:

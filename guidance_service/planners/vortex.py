@@ -188,38 +188,49 @@ def _choose(
     sink: float,
 ) -> VortexChoice:
     """:func:`choose_vortex` for an obstacle given as its state."""
+    return VortexChoice(*_choice(own, state, encounter, params, target, sink))
+
+
+def _choice(
+    own: OwnShip,
+    state: ObstacleState,
+    encounter: Encounter | None,
+    params: StreamFunctionParams,
+    target: tuple[float, float],
+    sink: float,
+) -> tuple[float, str]:
+    """:func:`_choose` as a plain ``(strength, reason)`` pair (no dataclass on the hot path)."""
     speed = math.hypot(state[2], state[3])  # Obstacle.speed_mps
     if speed < params.static_speed_mps:
-        return VortexChoice(0.0, "static")
+        return 0.0, "static"
     if encounter is None:
-        return VortexChoice(0.0, "no encounter")
-    if not encounter.risk and encounter.role == Role.NONE:
+        return 0.0, "no encounter"
+    role = encounter.role
+    if not encounter.risk and role == Role.NONE:
         # an established encounter keeps its role (sticky) after the manoeuvre removed the
         # risk: keep avoiding until the assessment releases it as past and clear
-        return VortexChoice(0.0, "no risk")
-    sit, role = encounter.situation, encounter.role
+        return 0.0, "no risk"
+    sit = encounter.situation
     if role == Role.STAND_ON or sit == Situation.OVERTAKEN:
         if not stand_on_acts_radius(state[4], encounter, params):
-            return VortexChoice(0.0, "Rule 17(a): stand on")
+            return 0.0, "Rule 17(a): stand on"
         # the starboard push is never a turn to port, whatever side the other vessel is on
         sign = _starboard_sign(own, state[0], state[1])
-        return VortexChoice(
-            sign * _magnitude(state, speed, encounter, params, target, sink), "Rule 17(b): starboard"
-        )
+        return sign * _magnitude(state, speed, encounter, params, target, sink), "Rule 17(b): starboard"
     mag = _magnitude(state, speed, encounter, params, target, sink)
     if sit == Situation.HEAD_ON:
-        return VortexChoice(mag, "Rule 14: leave it to port")
+        return mag, "Rule 14: leave it to port"
     if sit == Situation.OVERTAKING:
         port_bow = encounter.relative_bearing_rad <= 0.0
-        return VortexChoice(mag if port_bow else -mag, "Rule 13: keep own side")
+        return (mag if port_bow else -mag), "Rule 13: keep own side"
     if sit == Situation.CROSSING:
         # give way: the stand-on vessel is on own starboard side (Rule 15), passing astern of it
         # leaves it to port
-        return VortexChoice(mag, "Rule 15: astern, leave it to port")
+        return mag, "Rule 15: astern, leave it to port"
     sign = _astern_sign(own, state[0], state[1], state[2], state[3])  # any other risky encounter
     if sign is None:
-        return VortexChoice(_starboard_sign(own, state[0], state[1]) * mag, "starboard (degenerate)")
-    return VortexChoice(sign * mag, "astern")
+        return _starboard_sign(own, state[0], state[1]) * mag, "starboard (degenerate)"
+    return sign * mag, "astern"
 
 
 def vortex_strengths(
@@ -236,19 +247,35 @@ def vortex_strengths(
     ``params.vortex[k]`` (Table 7.4 override, obstacle order) replaces the automatic choice of
     obstacle ``k`` when present; obstacles beyond the override list are chosen automatically.
     """
+    return tuple(
+        VortexChoice(c, why)
+        for c, why in _strength_pairs(own, obstacles, encounters, params, target, sink, indices)
+    )
+
+
+def _strength_pairs(
+    own: OwnShip,
+    obstacles: Sequence[Obstacle],
+    encounters: dict[str, Encounter] | Sequence[Encounter],
+    params: StreamFunctionParams,
+    target: tuple[float, float],
+    sink: float,
+    indices: Sequence[int] | None = None,
+) -> list[tuple[float, str]]:
+    """:func:`vortex_strengths` as plain ``(strength, reason)`` pairs."""
     by_id = encounters if isinstance(encounters, dict) else {e.obstacle_id: e for e in encounters}
     override = params.vortex
+    n_over = len(override)
     ks = list(range(len(obstacles)) if indices is None else indices)
-    auto = [k for k in ks if k >= len(override)]
+    auto = [k for k in ks if k >= n_over] if n_over else ks
     if isinstance(obstacles, ObstacleArrays):  # read the columns: no Obstacle objects
-        states = iter(zip([obstacles.ids[k] for k in auto], obstacles.states(auto), strict=True))
+        ids = obstacles.ids
+        pairs = zip([ids[k] for k in auto], obstacles.states(auto), strict=True)
     else:
-        states = iter([(obstacles[k].id, state_of(obstacles[k])) for k in auto])
-    out = []
-    for k in ks:
-        if k < len(override):
-            out.append(VortexChoice(float(override[k]), "override"))
-        else:
-            oid, state = next(states)
-            out.append(_choose(own, state, by_id.get(oid), params, target, sink))
-    return tuple(out)
+        pairs = zip([obstacles[k].id for k in auto], [state_of(obstacles[k]) for k in auto], strict=True)
+    get = by_id.get
+    chosen = [_choice(own, state, get(oid), params, target, sink) for oid, state in pairs]
+    if not n_over:
+        return chosen
+    it = iter(chosen)
+    return [(float(override[k]), "override") if k < n_over else next(it) for k in ks]

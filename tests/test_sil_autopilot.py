@@ -446,7 +446,7 @@ def test_request_message_answers_once():
 
 def test_unknown_messages_and_commands_are_counted_as_unsupported():
     c = core()
-    c.handle(0, wire(mavlink.MAVLink_param_request_list_message(1, 1)))
+    c.handle(0, wire(mavlink.MAVLink_log_request_list_message(1, 1, 0, 0xFFFF)))  # no log protocol
     out = c.handle(0, cmd(22, 0.0))  # NAV_TAKEOFF
     assert out[0][1].result == ap.MAV_RESULT_UNSUPPORTED
     assert c.counts()["REJ_UNSUP"] == 2

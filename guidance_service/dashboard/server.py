@@ -650,6 +650,7 @@ def _panel_text(v: dict[str, Any]) -> str:
         f"  rejected tracks {_fmt(rt, 'd')}   frames {_fmt(rf, 'd')}",
         f"  planner step {_fmt(steps.get('last'), '.1f', ' ms')}"
         f" (p95 {_fmt(steps.get('p95'), '.1f', ' ms')})",
+        f"  stuck planner {_fmt(p.get('stuck_fallbacks'), 'd')} of {_fmt(p.get('planner_steps'), 'd')} steps",
     ]
     for enc in v["encounters"]:
         what, cpa = enc["label"].split(" | ")

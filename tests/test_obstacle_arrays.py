@@ -96,3 +96,27 @@ def test_duplicate_ids_raise_the_same_error_for_few_and_many(n):
     for form in (tuple(obs), ObstacleArrays.of(obs)):
         with pytest.raises(ValueError, match="duplicate obstacle id 'o0'"):
             assess_indexed(own, form)
+
+
+@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")
+@pytest.mark.parametrize("n", [3, 12, 13, 50])
+def test_predicted_from_names_the_first_obstacle_whose_prediction_overflows(n):
+    obs = [Obstacle(f"o{k}", float(k), -1.0, 0.1, 0.0, 0.5) for k in range(n)]
+    obs[n // 2] = Obstacle("fast", 1e308, 0.0, 1e307, 0.0, 0.5)
+    obs[-1] = Obstacle("faster", 0.0, 1e308, 0.0, 1e307, 0.5)
+    with pytest.raises(ValueError, match="obstacle 'fast': non-finite"):
+        ObstacleArrays.predicted_from(obs, 100.0)
+    with pytest.raises(ValueError, match="obstacle 'fast': non-finite"):
+        ObstacleArrays.of(obs).predicted(100.0)
+    # big but finite positions (their sum overflows) are accepted
+    big = [Obstacle(f"b{k}", 1e308, 0.0, 0.0, 0.0, 0.5) for k in range(n)]
+    assert list(ObstacleArrays.predicted_from(big, 10.0)) == big
+
+
+@pytest.mark.parametrize("n", [4, 40])
+def test_predicted_from_reads_int_fields_like_floats(n):
+    obs = [Obstacle(f"o{k}", k, -k, 1, 0, 2) for k in range(n)]
+    got = ObstacleArrays.predicted_from(obs, 2.5)
+    assert got.values.dtype == np.float64 and got.values.flags.c_contiguous and not got.values.flags.writeable
+    assert list(got) == [o.predicted(2.5) for o in obs]
+    assert got.values.tolist() == [[k + 2.5, -k, 1.0, 0.0, 2.0] for k in range(n)]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import operator
+import struct
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import overload
@@ -92,18 +93,22 @@ def _trusted_obstacle(
 
 
 def _columns(obs: Sequence[Obstacle]) -> np.ndarray:
-    """``(5, N)``: north, east, v_north, v_east, radius (one list per attribute: the fastest way
-    to read many slotted objects)."""
-    return np.array(
-        [
-            [o.north_m for o in obs],
-            [o.east_m for o in obs],
-            [o.velocity_north_mps for o in obs],
-            [o.velocity_east_mps for o in obs],
-            [o.radius_m for o in obs],
-        ],
-        dtype=float,
-    ).reshape(5, len(obs))
+    """``(5, N)``, writeable: north, east, v_north, v_east, radius. One list per attribute (the
+    fastest way to read many slotted objects), packed straight into the array's buffer (cheaper
+    than ``np.array`` of the lists; the same doubles)."""
+    n = len(obs)
+    cols = np.empty((5, n))
+    struct.pack_into(
+        f"{5 * n}d",
+        cols,
+        0,
+        *[o.north_m for o in obs],
+        *[o.east_m for o in obs],
+        *[o.velocity_north_mps for o in obs],
+        *[o.velocity_east_mps for o in obs],
+        *[o.radius_m for o in obs],
+    )
+    return cols
 
 
 def obstacle_values(obstacles: Sequence[Obstacle]) -> np.ndarray:
@@ -124,8 +129,9 @@ def obstacle_values(obstacles: Sequence[Obstacle]) -> np.ndarray:
 def _checked_values(cols: np.ndarray, obs: Sequence[Obstacle]) -> np.ndarray:
     """The read-only ``(N, 5)`` table of predicted columns; ``ValueError`` naming the first
     obstacle whose position is not finite."""
-    if not math.isfinite(float(cols[:2].sum())):  # one check; then find the culprit
-        bad = np.flatnonzero(~np.isfinite(cols[:2]).all(axis=0))
+    pos = cols[:2]
+    if not math.isfinite(float(pos.sum())):  # one check; then find the culprit
+        bad = np.flatnonzero(~np.isfinite(pos).all(axis=0))
         if bad.size:
             raise ValueError(f"obstacle {obs[int(bad[0])].id!r}: non-finite position, velocity or radius")
     values = cols.T.copy()
@@ -200,8 +206,8 @@ class ObstacleArrays(Sequence[Obstacle]):
             obstacles = tuple(obstacles)
         if len(obstacles) > _FEW:
             cols = _columns(obstacles)
-            cols[0] += cols[2] * dt_s
-            cols[1] += cols[3] * dt_s
+            pos = cols[:2]
+            pos += cols[2:4] * dt_s  # north + v_north * dt, east + v_east * dt, in place
             return ObstacleArrays._trusted(tuple([o.id for o in obstacles]), _checked_values(cols, obstacles))
         rows = [
             (

@@ -334,9 +334,8 @@ def build_field(
         v = np.zeros(n, dtype=complex)
     bt = b - complex(target[0], target[1])
     dist2 = (bt * bt.conj()).real
-    a2 = rad * (params.circle_factor**2 * rad)
+    a2, l2 = rad * (_radius_factors(params.circle_factor, params.influence_factor) * rad)
     np.minimum(a2, dist2 * (_TARGET_CLAMP * _TARGET_CLAMP), out=a2)
-    l2 = rad * ((params.influence_factor * params.circle_factor) ** 2 * rad)
     keep2 = rad * rad if params.clearance_m == 0.0 else (rad + params.clearance_m) ** 2
     if np.count_nonzero(dist2) < n:  # an obstacle centred on the target: no circle term
         bt = np.where(dist2 > 0.0, bt, 1.0)
@@ -346,6 +345,14 @@ def build_field(
     cvl = cv * np.log(np.maximum(l2, _TINY)) if vortex else cv
     pc = v.conj() * a2
     return ObstacleField(b, v, a2, l2, keep2, cv, q, b - q.conj(), pc, cvl, index, bool(moving), bool(vortex))
+
+
+@lru_cache(maxsize=16)
+def _radius_factors(circle_factor: float, influence_factor: float) -> np.ndarray:
+    """``[[cf^2], [(if cf)^2]]``: ``a^2 = r (cf^2 r)`` and ``l^2 = r ((if cf)^2 r)`` in one product."""
+    out = np.array([[circle_factor**2], [(influence_factor * circle_factor) ** 2]])
+    out.setflags(write=False)
+    return out
 
 
 def _terms(d: np.ndarray, field: ObstacleField, sink: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -592,7 +599,11 @@ def _strengths_for(
 
 
 def _colregs_rules(
-    inp: PlannerInput, params: StreamFunctionParams, step_vec: np.ndarray, admissible: np.ndarray
+    inp: PlannerInput,
+    params: StreamFunctionParams,
+    step_vec: np.ndarray,
+    admissible: np.ndarray,
+    course: float | None = None,
 ) -> tuple[np.ndarray, tuple[str, ...]]:
     """Candidate rules on top of the vortices (``Variant.COLREGS``), per encounter with a role
     (or risk); a rule that would leave nothing is skipped (:func:`narrow_mask`):
@@ -626,7 +637,8 @@ def _colregs_rules(
         )
         and e.cpa_m < suspend
     ]  # colregs_filter.gives_way
-    course = inp.own.course_rad
+    if course is None:  # own course (the caller may pass inp.own.course_rad)
+        course = inp.own.course_rad
     dn, de = step_vec.real, step_vec.imag
     reach = -1.0
     origin_n, origin_e = inp.current_waypoint
@@ -767,20 +779,25 @@ def _reach_keep(
 
 def step(inp: PlannerInput, params: StreamFunctionParams, variant: Variant = Variant.COLREGS) -> PlannerStep:
     """Choose the next waypoint by Algorithm 3 ((5.26)-(5.27)); see the module docstring."""
-    _check_input(inp)
-    ws = inp.workspace
     xc, yc = inp.current_waypoint
     xt, yt = inp.target
+    dt_s = inp.step_dt_s
+    isfinite = math.isfinite
+    if not (isfinite(xc) and isfinite(yc) and isfinite(xt) and isfinite(yt) and isfinite(dt_s)) or dt_s < 0.0:
+        _check_input(inp)  # raises
+    ws = inp.workspace
     zc = complex(xc, yc)
     zt = complex(xt, yt)
     n_r = params.n_r
-    dx, dy = ws.d_x, ws.d_y
-    v_impl = n_r * min(dx, dy) / inp.step_dt_s if inp.step_dt_s > 0.0 else math.inf
-    n_obs = len(inp.obstacles)
-    arr = obstacle_arrays(inp.obstacles) if n_obs else None
+    (size_x, size_y), (cells_x, cells_y) = ws.size_m, ws.cells
+    dx, dy = size_x / cells_x, size_y / cells_y  # Workspace.d_x, d_y
+    v_impl = n_r * min(dx, dy) / dt_s if dt_s > 0.0 else math.inf
+    obstacles = inp.obstacles
+    n_obs = len(obstacles)
+    arr = obstacle_arrays(obstacles) if n_obs else None
 
     # (5.27): the target is within the ring
-    if ws.chebyshev_cells(inp.current_waypoint, inp.target) < n_r:
+    if max(abs(xc - xt) / dx, abs(yc - yt) / dy) < n_r:  # Workspace.chebyshev_cells
         if arr is not None:
             field = build_field(inp.obstacles, inp.target, np.zeros(n_obs), params, None, arr)
             d0 = zc - field.b
@@ -794,17 +811,20 @@ def step(inp: PlannerInput, params: StreamFunctionParams, variant: Variant = Var
         return PlannerStep((xt, yt), True, 0.0, 1, False, ("(5.27): target within n_r",))
 
     # candidate ring around the snapped current waypoint (5.26)
-    ic, jc = ws.nearest_node(xc, yc)
+    north_min = ws.center_m[0] - 0.5 * size_x  # Workspace.nearest_node and node
+    east_min = ws.center_m[1] - 0.5 * size_y
+    ic = min(max(round((xc - north_min) / dx), 0), cells_x)
+    jc = min(max(round((yc - east_min) / dy), 0), cells_y)
     di, dj, off = _ring_geometry(n_r, dx, dy)
-    z_node = complex(*ws.node(ic, jc))
+    z_node = complex(north_min + ic * dx, east_min + jc * dy)
     z_all = off + z_node  # the ring and, last, the current waypoint
     z_all[-1] = zc
     zw = z_all[:-1]
     notes: tuple[str, ...] = ()
-    if ic < n_r or jc < n_r or ic + n_r > ws.cells[0] or jc + n_r > ws.cells[1]:
+    if ic < n_r or jc < n_r or ic + n_r > cells_x or jc + n_r > cells_y:
         ii = di + ic
         jj = dj + jc
-        ok = (ii >= 0) & (ii <= ws.cells[0]) & (jj >= 0) & (jj <= ws.cells[1])
+        ok = (ii >= 0) & (ii <= cells_x) & (jj >= 0) & (jj <= cells_y)
         notes += (f"{int(ok.size - np.count_nonzero(ok))} candidates outside the workspace",)
         zw = zw[ok]
         if zw.size == 0:  # a grid smaller than the ring
@@ -815,8 +835,9 @@ def step(inp: PlannerInput, params: StreamFunctionParams, variant: Variant = Var
     t_w = step_len / v_impl
     turn = None
     delay = None
+    course = inp.own.course_rad
     if params.turn_rate_rps > 0.0 or params.turn_weight > 0.0:
-        heading = complex(math.cos(inp.own.course_rad), math.sin(inp.own.course_rad))
+        heading = complex(math.cos(course), math.sin(course))
         cos_t = (step_vec * heading.conjugate()).real / np.maximum(step_len, _TINY)
         turn = np.arccos(np.minimum(np.maximum(cos_t, -1.0), 1.0))  # = clip (cos_t is finite)
         if params.turn_rate_rps > 0.0:  # a turn of |a| before the leg takes |a| / turn_rate
@@ -868,10 +889,10 @@ def step(inp: PlannerInput, params: StreamFunctionParams, variant: Variant = Var
     if params.downstream_only and not low_flow:
         ahead = (step_vec * flow.conjugate()).real >= 0.0
         ahead &= admissible
-        if ahead.any():
+        if np.count_nonzero(ahead):
             admissible = ahead
     if variant == Variant.COLREGS and inp.encounters:
-        admissible, snotes = _colregs_rules(inp, params, step_vec, admissible)
+        admissible, snotes = _colregs_rules(inp, params, step_vec, admissible, course)
         notes += snotes
     n_adm = int(np.count_nonzero(admissible))
     if n_adm == 0:
@@ -887,7 +908,7 @@ def step(inp: PlannerInput, params: StreamFunctionParams, variant: Variant = Var
     if dist_t[k] >= abs(zc - zt) - 1e-9:
         reversal = False
         if inp.own.speed_mps > 1e-6:
-            turn = angle_diff(bearing_rad(xc, yc, nxt[0], nxt[1]), inp.own.course_rad)
+            turn = angle_diff(bearing_rad(xc, yc, nxt[0], nxt[1]), course)
             reversal = abs(turn) > math.radians(params.reverse_angle_deg)
         stuck = low_flow or reversal
         if stuck:

@@ -202,14 +202,21 @@ def curve7_from_floats(pts: tuple[Point, ...]) -> BezierCurve:
     conversion is skipped, the result is equal. ``ValueError`` (as the constructor) unless all
     are finite."""
     (x0, y0), (x1, y1), (x2, y2), (x3, y3), (x4, y4), (x5, y5), (x6, y6), (x7, y7) = pts
-    # a non-finite point makes the sum non-finite; a finite sum proves all finite (else: look closer)
-    if not math.isfinite(
-        x0 + y0 + x1 + y1 + x2 + y2 + x3 + y3 + x4 + y4 + x5 + y5 + x6 + y6 + x7 + y7
-    ) and not all(math.isfinite(v) for p in pts for v in p):
+    dcx = _sum_chain7(x0, x1, x2, x3, x4, x5, x6, x7)
+    dcy = _sum_chain7(y0, y1, y2, y3, y4, y5, y6, y7)
+    # every point enters the last coefficient with a non-zero weight, so a non-finite point makes
+    # it non-finite: finite last coefficients prove all points finite (else: look closer)
+    if not (math.isfinite(dcx[0][7]) and math.isfinite(dcy[0][7])) and not all(
+        math.isfinite(v) for p in pts for v in p
+    ):
         raise ValueError("Bézier control points must be finite")
     curve = object.__new__(BezierCurve)
-    object.__setattr__(curve, "points", pts)
-    _set_coefficients(curve, pts)
+    setattr_ = object.__setattr__
+    setattr_(curve, "points", pts)
+    setattr_(curve, "_cx", dcx[0])
+    setattr_(curve, "_cy", dcy[0])
+    setattr_(curve, "_dcx", dcx)
+    setattr_(curve, "_dcy", dcy)
     return curve
 
 

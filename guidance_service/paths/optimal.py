@@ -100,12 +100,7 @@ import qpsolvers
 from guidance_service.frames import bearing_rad, body_to_ned
 from guidance_service.paths.bezier import BezierCurve, Point
 from guidance_service.paths.params import PathParams
-from guidance_service.paths.pragmatic import (
-    approach_offsets,
-    c3_join,
-    check_join,
-    leg_length,
-)
+from guidance_service.paths.pragmatic import N_POINTS, check_join, leg_length
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -184,6 +179,52 @@ _G_LONG_ROWS = tuple(tuple(float(v) for v in row) for row in _G_LONG)
 _G_LAT_ROWS = tuple(tuple(float(v) for v in row) for row in _G_LAT)
 
 
+# max_i (G_i . x - h_i) for the two G above, written out. Against the generic
+# ``g0 * x0 + g1 * x1 + g2 * x2 - h_i`` only the exact steps are left out (``0.0 * x`` terms,
+# ``1.0 * x`` as ``x``, ``-1.0 * x`` as ``-x``), which can change a row only in the sign of a zero
+# result: the maximum has the same value, and a violation (> qp_tol_m > 0) the same bits.
+def _violation_long(
+    x0: float, x1: float, x2: float, h0: float, h1: float, h2: float, h3: float, h4: float, h5: float,
+    h6: float, h7: float, h8: float, h9: float, h10: float,
+) -> float:  # fmt: skip
+    return max(
+        x0 - x1 - h0,
+        x1 - x2 - h1,
+        -x2 - h2,
+        x1 + -4.0 * x2 - h3,
+        -x0 + 6.0 * x1 + -12.0 * x2 - h4,
+        x2 - h5,
+        -x1 + 4.0 * x2 - h6,
+        x0 + -6.0 * x1 + 12.0 * x2 - h7,
+        -x1 + 3.0 * x2 - h8,
+        x0 + -5.0 * x1 + 8.0 * x2 - h9,
+        -x0 - h10,
+    )
+
+
+def _violation_lat(
+    x0: float,
+    x1: float,
+    x2: float,
+    h0: float,
+    h1: float,
+    h2: float,
+    h3: float,
+    h4: float,
+    h5: float,
+    h6: float,
+) -> float:
+    return max(
+        -x0 + x1 - h0,
+        -x1 + x2 - h1,
+        -x2 - h2,
+        x1 + -3.0 * x2 - h3,
+        -x0 + 5.0 * x1 + -8.0 * x2 - h4,
+        x0 - h5,
+        x0 + -6.0 * x1 + 12.0 * x2 - h6,
+    )
+
+
 @dataclass(frozen=True, slots=True)
 class SegmentResult:
     """A planned segment. ``used_qp`` is false for the first (straight) segment, the pragmatic
@@ -253,19 +294,33 @@ def segment_energy(points: Sequence[Point]) -> float:
 def _setup(prev: Sequence[Point], start: Point, end: Point, params: PathParams) -> tuple:
     """The fields of :class:`SegmentQp` (in order), then ``cos psi, sin psi``: :func:`build_segment_qp`
     without the dataclass, for :func:`optimal_segment`."""
-    check_join(prev, start, params)
-    q0, q1, q2, q3 = c3_join(prev)
-    on, oe = q0
+    # check_join, c3_join (5.33), leg_length and approach_offsets (5.34), written out (the same
+    # operations); the helpers themselves run only to raise their errors
+    if len(prev) != N_POINTS:
+        check_join(prev, start, params)
+    p7 = prev[7]
+    if not math.hypot(float(start[0]) - p7[0], float(start[1]) - p7[1]) <= params.join_tol_m:
+        check_join(prev, start, params)
+    (p4n, p4e), (p5n, p5e), (p6n, p6e), (p7n, p7e) = prev[4], prev[5], prev[6], p7
+    q0 = (p7n, p7e)
+    q1n, q1e = 2.0 * p7n - p6n, 2.0 * p7e - p6e
+    q2n, q2e = 4.0 * p7n - 4.0 * p6n + p5n, 4.0 * p7e - 4.0 * p6e + p5e
+    q3n, q3e = 8.0 * p7n - 12.0 * p6n + 6.0 * p5n - p4n, 8.0 * p7e - 12.0 * p6e + 6.0 * p5e - p4e
+    on, oe = p7n, p7e
     en, ee = float(end[0]), float(end[1])
-    length = leg_length(q0, end, params)
+    length = math.hypot(en - float(on), ee - float(oe))
+    if not (length >= params.min_leg_m and math.isfinite(length)):  # a finite length: finite points
+        length = leg_length(q0, end, params)
     psi = bearing_rad(on, oe, en, ee)  # (5.35)
-    d4, d5, d6 = approach_offsets(params.effective_delta(length), params.mu0)
+    d4 = params.effective_delta(length)
+    mu0 = params.mu0
+    d5, d6 = d4 / mu0, d4 / (2.0 * mu0)
     un, ue = (en - on) / length, (ee - oe) / length
     pts = (
         q0,
-        q1,
-        q2,
-        q3,
+        (q1n, q1e),
+        (q2n, q2e),
+        (q3n, q3e),
         (en - d4 * un, ee - d4 * ue),
         (en - d5 * un, ee - d5 * ue),
         (en - d6 * un, ee - d6 * ue),
@@ -273,9 +328,9 @@ def _setup(prev: Sequence[Point], start: Point, end: Point, params: PathParams) 
     )
     # frames.ned_to_body of Q_1..Q_3 relative to Q_0, written out with one cos/sin of psi
     c, s = math.cos(psi), math.sin(psi)
-    n1, e1 = q1[0] - on, q1[1] - oe
-    n2, e2 = q2[0] - on, q2[1] - oe
-    n3, e3 = q3[0] - on, q3[1] - oe
+    n1, e1 = q1n - on, q1e - oe
+    n2, e2 = q2n - on, q2e - oe
+    n3, e3 = q3n - on, q3e - oe
     a1, l1 = c * n1 + s * e1, -s * n1 + c * e1
     a2, l2 = c * n2 + s * e2, -s * n2 + c * e2
     a3, l3 = c * n3 + s * e3, -s * n3 + c * e3
@@ -360,7 +415,12 @@ def _solve(
     x0, x1, x2 = x.tolist()
     if not (math.isfinite(x0) and math.isfinite(x1) and math.isfinite(x2)):
         return None, "non-finite solution"
-    viol = max([g0 * x0 + g1 * x1 + g2 * x2 - hi for (g0, g1, g2), hi in zip(rows, bounds, strict=True)])
+    if rows is _G_LONG_ROWS:
+        viol = _violation_long(x0, x1, x2, *bounds)
+    elif rows is _G_LAT_ROWS:
+        viol = _violation_lat(x0, x1, x2, *bounds)
+    else:
+        viol = max([g0 * x0 + g1 * x1 + g2 * x2 - hi for (g0, g1, g2), hi in zip(rows, bounds, strict=True)])
     if viol > params.qp_tol_m:
         return None, f"solution violates the constraints by {viol:.3g} m"
     return x, None

@@ -623,20 +623,10 @@ def _colregs_rules(
     the along-track distance (plain floats, the same operations) only at the candidates whose
     segment crosses the course line.
     """
-    active = _active_encounters(inp, params.static_speed_mps)
+    active, giving_way = _active_encounters(inp, params.static_speed_mps, params.suspend_cpa_m)
     if not active:
         return admissible, ()
-    suspend = params.suspend_cpa_m
-    giving_way = [
-        e.obstacle_id
-        for e, _, _ in active
-        if (
-            e.situation is Situation.HEAD_ON
-            or e.situation is Situation.OVERTAKING
-            or (e.situation is Situation.CROSSING and e.role is Role.GIVE_WAY)
-        )
-        and e.cpa_m < suspend
-    ]  # colregs_filter.gives_way
+    suspended = f"Rule 17(a) suspended, giving way to {', '.join(giving_way)}"
     if course is None:  # own course (the caller may pass inp.own.course_rad)
         course = inp.own.course_rad
     dn, de = step_vec.real, step_vec.imag
@@ -659,7 +649,7 @@ def _colregs_rules(
                 name = "Rule 17(c) no port turn"
                 rule = no_port_turn(course, dn, de)
             elif giving_way:
-                notes.append(f"{oid}: Rule 17(a) suspended, giving way to {', '.join(giving_way)}")
+                notes.append(f"{oid}: {suspended}")
                 continue
             elif params.stand_on_half_angle_deg < 90.0:
                 name = "Rule 17(a) keep course"
@@ -721,10 +711,13 @@ def _colregs_rules(
 
 
 def _active_encounters(
-    inp: PlannerInput, static_speed_mps: float
-) -> list[tuple[Encounter, ObstacleState, float]]:
+    inp: PlannerInput, static_speed_mps: float, suspend_cpa_m: float
+) -> tuple[list[tuple[Encounter, ObstacleState, float]], list[str]]:
     """The acted-on encounters (:func:`~guidance_service.planners.colregs_filter.acted_on`) whose
-    obstacle exists and is not static, with its state and speed (:func:`encounter_states`)."""
+    obstacle exists and is not static, with its state and speed (:func:`encounter_states`), and
+    the ids of those in which own ship gives way
+    (:func:`~guidance_service.planners.colregs_filter.gives_way`) with a CPA below
+    ``suspend_cpa_m``."""
     encounters = inp.encounters
     index = inp.encounter_index
     obstacles = inp.obstacles
@@ -740,12 +733,25 @@ def _active_encounters(
     else:
         chosen, states = encounter_states(inp, acted_on)
     out = []
+    giving_way = []
+    head_on, overtaking, crossing, give_way = (
+        Situation.HEAD_ON,
+        Situation.OVERTAKING,
+        Situation.CROSSING,
+        Role.GIVE_WAY,
+    )
+    hypot = math.hypot
     for enc, state in zip(chosen, states, strict=True):
         if state is not None:
-            speed = math.hypot(state[2], state[3])  # Obstacle.speed_mps
+            speed = hypot(state[2], state[3])  # Obstacle.speed_mps
             if speed >= static_speed_mps:
                 out.append((enc, state, speed))
-    return out
+                sit = enc.situation
+                if (
+                    sit is head_on or sit is overtaking or (sit is crossing and enc.role is give_way)
+                ) and enc.cpa_m < suspend_cpa_m:
+                    giving_way.append(enc.obstacle_id)
+    return out, giving_way
 
 
 def _check_input(inp: PlannerInput) -> None:

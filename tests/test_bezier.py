@@ -68,3 +68,38 @@ def test_straight_line_length_and_heading():
 def test_non_finite_control_points_are_rejected():
     with pytest.raises(ValueError, match="finite"):
         BezierCurve([(0, 0), (float("nan"), 1)])
+
+
+def _bits(v):
+    if isinstance(v, float):
+        return v.hex()
+    return tuple(_bits(x) for x in v)
+
+
+coord_z = st.floats(-1e6, 1e6) | st.sampled_from([0.0, -0.0, 1e-300, 1.0])
+
+
+@settings(max_examples=300)
+@given(st.lists(st.tuples(coord_z, coord_z), min_size=8, max_size=8))
+def test_degree_7_sums_written_out_equal_the_general_rows(pts):
+    from guidance_service.paths.bezier import _power_basis_rows, _sum_chain, curve7_from_floats
+
+    c = BezierCurve(pts)
+    for axis, got in ((0, c._dcx), (1, c._dcy)):
+        ref = _sum_chain(_power_basis_rows(7), [float(p[axis]) for p in pts])
+        assert _bits(got) == _bits(ref)
+    assert c._cx is c._dcx[0] and c._cy is c._dcy[0]
+    fast = curve7_from_floats(tuple((float(a), float(b)) for a, b in pts))
+    assert fast == c
+    assert _bits((fast._dcx, fast._dcy)) == _bits((c._dcx, c._dcy))
+
+
+def test_curve7_from_floats_rejects_non_finite_points():
+    from guidance_service.paths.bezier import curve7_from_floats
+
+    for bad in (float("nan"), float("inf"), -float("inf")):
+        with pytest.raises(ValueError, match="finite"):
+            curve7_from_floats(((0.0, 0.0),) * 7 + ((bad, 1.0),))
+    # finite points whose coefficient sums overflow are still accepted, as by the constructor
+    big = tuple((1e308 * (-1) ** i, 1e308) for i in range(8))
+    assert curve7_from_floats(big).points == BezierCurve(big).points

@@ -497,3 +497,94 @@ def test_params_from_mapping_validates_ranges_and_choices():
         from_mapping(PathParams, {"curvature_eps_m": 0.0}, "paths")
     with pytest.raises(ParamError, match=r"paths\.qp_solver"):
         from_mapping(PathParams, {"qp_solver": "slsqp"}, "paths")
+
+
+# --- written-out fast paths equal the general forms ------------------------------------------------
+
+
+def _bits(v):
+    """Floats compared bit for bit (``-0.0 != 0.0``), recursively through tuples."""
+    if isinstance(v, float):
+        return v.hex()
+    return tuple(_bits(x) for x in v)
+
+
+def _curve_bits(c: BezierCurve):
+    return _bits((c.points, c._cx, c._cy, c._dcx, c._dcy))
+
+
+QP_VARIANTS = [
+    LONGITUDINAL,
+    LATERAL,
+    dataclasses.replace(LONGITUDINAL, qp_solver="quadprog"),
+    dataclasses.replace(LATERAL, qp_solver="quadprog"),
+    dataclasses.replace(LONGITUDINAL, corridor_width_m=0.05),  # infeasible: fallback
+]
+
+
+@pytest.mark.parametrize(
+    "params", QP_VARIANTS, ids=["long", "lat", "long-quadprog", "lat-quadprog", "infeasible"]
+)
+@settings(max_examples=40)
+@given(wps=waypoint_sequences(min_legs=2, max_legs=3))
+def test_plan_segment_equals_the_public_qp_steps(params, wps):
+    # plan_segment writes out SegmentQp.control_points and builds the curve without re-conversion
+    first = plan_segment(None, wps[0], wps[1], params).curve
+    res = plan_segment(first, first.points[7], wps[2], params)
+    qp = build_segment_qp(first.points, first.points[7], wps[2], params)
+    z, reason = solve_segment_qp(qp, params)
+    ref = BezierCurve(qp.points if z is None else qp.control_points(z))
+    assert (res.used_qp, res.fallback_reason) == (z is not None, reason)
+    assert _curve_bits(res.curve) == _curve_bits(ref)
+    assert _curve_bits(optimal.optimal_segment(first.points, first.points[7], wps[2], params).curve) == (
+        _curve_bits(ref)
+    )
+
+
+@pytest.mark.parametrize("params", [DEFAULT, PRAGMATIC], ids=["qp", "pragmatic"])
+def test_plan_segment_curves_equal_the_constructor(params):
+    first = plan_segment(None, ZIGZAG[0], ZIGZAG[1], params).curve
+    assert _curve_bits(first) == _curve_bits(BezierCurve(straight_points(ZIGZAG[0], ZIGZAG[1])))
+    res = plan_segment(first, ZIGZAG[1], ZIGZAG[2], params)
+    if params.method == "pragmatic":
+        ref = BezierCurve(pragmatic_points(first.points, ZIGZAG[1], ZIGZAG[2], params))
+        assert _curve_bits(res.curve) == _curve_bits(ref)
+    assert all(type(v) is float for p in res.curve.points for v in p)
+
+
+@settings(max_examples=300)
+@given(
+    x=st.tuples(*[st.floats(-3.0, 3.0) | st.sampled_from([0.0, -0.0, 1.0]) for _ in range(3)]),
+    h=st.lists(st.floats(-3.0, 3.0) | st.just(0.0), min_size=11, max_size=11),
+)
+def test_written_out_constraint_violation_equals_the_rows(x, h):
+    for rows, func in (
+        (optimal._G_LONG_ROWS, optimal._violation_long),
+        (optimal._G_LAT_ROWS, optimal._violation_lat),
+    ):
+        hh = h[: len(rows)]
+        ref = max(g0 * x[0] + g1 * x[1] + g2 * x[2] - hi for (g0, g1, g2), hi in zip(rows, hh, strict=True))
+        got = func(*x, *hh)
+        assert got == ref and (ref == 0.0 or got.hex() == ref.hex())
+    assert tuple(tuple(r) for r in optimal._G_LONG.tolist()) == optimal._G_LONG_ROWS
+    assert tuple(tuple(r) for r in optimal._G_LAT.tolist()) == optimal._G_LAT_ROWS
+
+
+coord8 = st.floats(-50.0, 50.0) | st.sampled_from([0.0, -0.0, 1e-300, 3.0])
+
+
+@settings(max_examples=300)
+@given(pts=st.lists(st.tuples(coord8, coord8), min_size=8, max_size=8))
+def test_path_coefficients_are_the_exact_sums_of_eq_5_30(pts):
+    from guidance_service.paths import path as path_mod
+    from guidance_service.paths.bezier import _power_basis_rows
+
+    seg = BezierCurve(pts)
+    got = path_mod._power_coefficients(seg)
+    for axis in range(2):
+        v = [p[axis] for p in seg.points]
+        c = tuple(math.fsum([b * v[j] for j, b in row]) for row in _power_basis_rows(7))
+        chain = [c]
+        for _ in range(3):
+            chain.append(tuple(i * chain[-1][i] for i in range(1, len(chain[-1]))))
+        assert _bits(got[axis]) == _bits(tuple(chain))

@@ -761,3 +761,34 @@ def test_crossing_give_way_vortex_leaves_the_stand_on_vessel_to_port_before_and_
         own = _own(own_p, math.pi)
         cv = choose_vortex(own, crosser, _enc(Situation.CROSSING, Role.GIVE_WAY), P, TARGET, 3.0).strength
         assert cv > 0.0
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.floats(-4.0, 4.0),
+    st.floats(-4.0, 4.0),
+    st.floats(-math.pi, math.pi),
+    st.floats(0.05, 0.6),
+    st.sampled_from([Situation.CROSSING, Situation.OVERTAKING]),
+)
+def test_colregs_bow_rule_equals_the_filter_rule_narrowed(pn, pe, course, speed, situation):
+    """The planner's not-ahead-of-bow rule (along-track distance only at the crossing
+    candidates, plain floats) keeps exactly the candidates of colregs_filter.not_ahead_of_bow."""
+    from guidance_service.planners.stream_function import _colregs_rules
+
+    own = _own(START, math.pi)
+    other = Obstacle("x", START[0] + pn, START[1] + pe, speed * math.cos(course), speed * math.sin(course))
+    role = Role.GIVE_WAY if situation is Situation.CROSSING else Role.NONE
+    enc = _enc(situation, role, cpa=0.3, oid="x")
+    inp = PlannerInput(WS, own, START, TARGET, (other,), (enc,), 0.0, 5.0)
+    di, dj = ring_offsets(P.n_r)
+    step_vec = di * WS.d_x + 1j * (dj * WS.d_y)
+    admissible = np.ones(step_vec.shape, dtype=bool)
+    admissible[::3] = False
+    got, notes = _colregs_rules(inp, P, step_vec, admissible.copy())
+    rule = not_ahead_of_bow(START, step_vec.real, step_vec.imag, other, 5.0)
+    narrowed = admissible & rule
+    expected = narrowed if narrowed.any() else admissible
+    assert np.array_equal(got, expected)
+    removed = int(admissible.sum() - expected.sum())
+    assert bool(removed) == any("removed" in n for n in notes)

@@ -46,6 +46,21 @@ def bernstein(n: int, i: int, s: float) -> float:
 
 
 def _horner(c: tuple[float, ...], s: float) -> float:
+    """``sum_i c_i s^i`` by Horner's rule from ``acc = 0.0``; for the lengths of a degree-7 curve
+    and its derivatives (8..5 coefficients) the loop is written out, the same operations."""
+    n = len(c)
+    if n == 8:
+        a0, a1, a2, a3, a4, a5, a6, a7 = c
+        return ((((((((0.0 * s + a7) * s + a6) * s + a5) * s + a4) * s + a3) * s + a2) * s + a1) * s) + a0
+    if n == 7:
+        a0, a1, a2, a3, a4, a5, a6 = c
+        return (((((((0.0 * s + a6) * s + a5) * s + a4) * s + a3) * s + a2) * s + a1) * s) + a0
+    if n == 6:
+        a0, a1, a2, a3, a4, a5 = c
+        return ((((((0.0 * s + a5) * s + a4) * s + a3) * s + a2) * s + a1) * s) + a0
+    if n == 5:
+        a0, a1, a2, a3, a4 = c
+        return (((((0.0 * s + a4) * s + a3) * s + a2) * s + a1) * s) + a0
     acc = 0.0
     for a in reversed(c):
         acc = acc * s + a

@@ -23,6 +23,7 @@ from guidance_service.paths.bezier import (
     BezierCurve,
     PathSample,
     Point,
+    _horner,
     curve7_from_floats,
     sample_from_derivatives,
 )
@@ -97,13 +98,6 @@ def _check_segment(k: int, seg: BezierCurve, prev: BezierCurve | None) -> None:
         a, b = prev.points[-1], seg.points[0]
         if not math.hypot(a[0] - b[0], a[1] - b[1]) <= _JOINT_TOL_M:
             raise ValueError(f"segment {k} starts at {b!r}, not at the previous end {a!r}")
-
-
-def _horner(c: tuple[float, ...], s: float) -> float:
-    acc = 0.0
-    for a in reversed(c):
-        acc = acc * s + a
-    return acc
 
 
 @dataclass(frozen=True, slots=True)

@@ -103,3 +103,18 @@ def test_curve7_from_floats_rejects_non_finite_points():
     # finite points whose coefficient sums overflow are still accepted, as by the constructor
     big = tuple((1e308 * (-1) ** i, 1e308) for i in range(8))
     assert curve7_from_floats(big).points == BezierCurve(big).points
+
+
+@settings(max_examples=300)
+@given(
+    st.lists(st.floats(-1e3, 1e3) | st.sampled_from([0.0, -0.0, math.inf, math.nan]), min_size=1, max_size=9),
+    st.floats(-2.0, 2.0) | st.sampled_from([0.0, -0.0, 1.0, math.inf]),
+)
+def test_written_out_horner_equals_the_loop(coefs, s):
+    from guidance_service.paths.bezier import _horner
+
+    acc = 0.0
+    for a in reversed(coefs):
+        acc = acc * s + a
+    got = _horner(tuple(coefs), s)
+    assert got.hex() == acc.hex() or (math.isnan(got) and math.isnan(acc))

@@ -6,7 +6,6 @@ import dataclasses
 import math
 import pickle
 
-import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
@@ -21,10 +20,9 @@ from guidance_service.encounters import (
     assess_one,
     cpa_tcpa,
 )
-from guidance_service.encounters import assessment as assessment_module
-from guidance_service.encounters.assessment import _angles, _EncounterBlank, _wrap_pi_rows
+from guidance_service.encounters.assessment import _EncounterBlank
 from guidance_service.encounters.cpa import REL_SPEED_EPS
-from guidance_service.frames import angle_diff, rad, wrap_pi
+from guidance_service.frames import angle_diff, rad
 from guidance_service.params.schema import ParamError, from_mapping
 from guidance_service.world import Obstacle, OwnShip
 
@@ -218,62 +216,6 @@ def test_retyped_blank_encounter_equals_the_dataclass_constructor():
     own = own_ship(0, 0, 0, 0.2)
     encounters = assess(own, [vessel("a", 5, 0, 180, 0.1), vessel("b", 3, 4, 270, 0.1)])
     assert all(type(e) is Encounter for e in encounters)
-
-
-_EDGE_ANGLES = [
-    0.0,
-    -0.0,
-    math.pi,
-    -math.pi,
-    2 * math.pi,
-    -2 * math.pi,
-    3 * math.pi,
-    -3 * math.pi,
-    math.nextafter(math.pi, 0.0),
-    math.nextafter(-math.pi, 0.0),
-    math.nextafter(-math.pi, -4.0),
-    -1e-300,
-    1e-300,
-    -5e-324,
-    1e6,
-    -1e6,
-    1e17,
-]
-
-
-@settings(max_examples=300)
-@given(
-    st.lists(st.floats(-1e6, 1e6, allow_nan=False) | st.sampled_from(_EDGE_ANGLES), min_size=1, max_size=40)
-)
-def test_vectorised_wrap_equals_frames_wrap_pi_elementwise(angles):
-    got = _wrap_pi_rows(np.array(angles)).tolist()
-    expected = [wrap_pi(a) for a in angles]
-    assert got == expected
-    assert [math.copysign(1.0, g) for g in got] == [
-        math.copysign(1.0, x) for x in expected
-    ]  # signed zeros too
-
-
-@given(
-    st.lists(st.tuples(st.floats(-math.pi, math.pi), st.floats(-math.pi, math.pi)), min_size=1, max_size=60),
-    st.floats(-10.0, 10.0) | st.sampled_from(_EDGE_ANGLES),
-    st.floats(-10.0, 10.0) | st.sampled_from(_EDGE_ANGLES),
-)
-def test_vectorised_angles_equal_the_scalar_ones(pairs, heading, own_course):
-    bearings = [p[0] for p in pairs]
-    courses = [p[1] for p in pairs]
-    expected = (
-        [wrap_pi(t - heading) for t in bearings],
-        [wrap_pi(t + math.pi - c) for t, c in zip(bearings, courses, strict=True)],
-        [wrap_pi(c - own_course) for c in courses],
-    )
-    saved = assessment_module._WRAP_VECTOR_MIN
-    try:
-        for threshold in (0, 10**9):  # always numpy, never numpy
-            assessment_module._WRAP_VECTOR_MIN = threshold
-            assert _angles(bearings, courses, heading, own_course) == expected
-    finally:
-        assessment_module._WRAP_VECTOR_MIN = saved
 
 
 def test_params_validate_from_mapping():

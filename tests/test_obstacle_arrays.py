@@ -73,8 +73,8 @@ def _ring(n: int, r: float) -> list[Obstacle]:
 
 @pytest.mark.parametrize("n", [5, 40, 95, 96, 97, 300])
 def test_assess_indexed_on_columns_equals_assess_on_objects_for_few_and_many(n):
-    """Few obstacles are pruned on plain floats, many with numpy; few angles are wrapped one by
-    one, many with numpy: the answers are the same."""
+    """Few obstacles are pruned by range on plain floats, many with numpy; objects in a tuple, a
+    list or an iterator: the answers are the same."""
     from guidance_service.encounters.params import EncounterParams
 
     params = EncounterParams()

@@ -68,17 +68,15 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import operator
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass
-from typing import TypeVar
 
 import numpy as np
 
 from guidance_service.encounters.cpa import REL_SPEED_EPS
 from guidance_service.encounters.params import EncounterParams
 from guidance_service.encounters.types import Encounter, Role, Side, Situation
-from guidance_service.frames import TWO_PI, angle_diff, course_rad, rad, wrap_pi
+from guidance_service.frames import angle_diff, course_rad, rad, wrap_pi
 from guidance_service.world.obstacles import Obstacle, ObstacleArrays, OwnShip
 
 DEFAULT_PARAMS = EncounterParams()
@@ -96,7 +94,6 @@ _ASTERN = Side.ASTERN
 _PORT = Side.PORT
 _STARBOARD = Side.STARBOARD
 _PI = math.pi
-_T = TypeVar("_T")
 
 
 @dataclass(slots=True)
@@ -204,114 +201,49 @@ def _classify(beta: float, alpha: float, dchi: float, lim: _Limits, prev: Situat
     return _CROSSING
 
 
-#: with more obstacles than this, an ``ObstacleArrays`` is pruned by range with numpy (fewer
-#: Python-level operations); up to it, on plain floats
+_Row = tuple[int, str, float, float, float, float, float]
+#: up to this many obstacles the range test runs on plain floats (cheaper than numpy calls)
 _FEW = 96
-#: from this many assessed obstacles on, the angles are wrapped with numpy (:func:`_wrap_pi_rows`)
-_WRAP_VECTOR_MIN = 24
-
-_Columns = tuple[list[int], list[str], list[float], list[float], list[float], list[float], list[float]]
 
 
-def _pick(seq: Sequence[_T], keep: list[int]) -> list[_T]:
-    """``[seq[k] for k in keep]`` in one C-level call."""
-    if len(keep) == 1:
-        return [seq[keep[0]]]
-    return list(operator.itemgetter(*keep)(seq)) if keep else []
-
-
-def _in_range(dns: list[float], des: list[float], r: float) -> list[int]:
-    """Positions of the north, east offsets within range ``r``, in input order: a box test
-    first (most far obstacles stop there), then the distance."""
+def _object_rows(obstacles: Iterable[Obstacle], own_n: float, own_e: float, r: float) -> Iterator[_Row]:
+    """``(position, id, north, east, v_north, v_east, radius)`` of the obstacles within range
+    ``r``: a box test first (most far obstacles stop there), then the distance."""
     r2 = r * r
-    return [
-        k
-        for k, dn, de in zip(range(len(dns)), dns, des, strict=True)
-        if -r <= dn <= r and -r <= de <= r and dn * dn + de * de <= r2
-    ]
+    for k, obs in enumerate(obstacles):
+        dn = obs.north_m - own_n
+        if dn > r or dn < -r:
+            continue
+        de = obs.east_m - own_e
+        if de > r or de < -r or dn * dn + de * de > r2:
+            continue
+        yield k, obs.id, obs.north_m, obs.east_m, obs.velocity_north_mps, obs.velocity_east_mps, obs.radius_m
 
 
-def _columns(obstacles: Iterable[Obstacle], own_n: float, own_e: float, r: float, prune: bool) -> _Columns:
-    """The obstacles to assess, in input order, as plain-float columns ``(positions, ids, north
-    offset, east offset, v_north, v_east, radius)``: all of them, or (``prune``) those within
-    range ``r`` of own ship (:func:`_in_range`; for an :class:`ObstacleArrays` with many
-    obstacles the same tests, vectorised)."""
-    if isinstance(obstacles, ObstacleArrays):
-        v = obstacles.values
-        ids: Sequence[str] = obstacles.ids
-        if prune and len(ids) > _FEW:
-            dn_all = v[:, 0] - own_n
-            de_all = v[:, 1] - own_e
-            ok = (dn_all <= r) & (dn_all >= -r) & (de_all <= r) & (de_all >= -r)
-            ok &= dn_all * dn_all + de_all * de_all <= r * r
-            keep_a = np.flatnonzero(ok)
-            keep = keep_a.tolist()
-            _, _, vn, ve, rad = v[keep_a].T.tolist()
-            return keep, _pick(ids, keep), dn_all[keep_a].tolist(), de_all[keep_a].tolist(), vn, ve, rad
-        # the same subtractions as on plain floats (x - 0.0 is x)
-        dns, des, vn, ve, rad = (v - (own_n, own_e, 0.0, 0.0, 0.0)).T.tolist()
-    else:
-        obs = obstacles if isinstance(obstacles, tuple | list) else tuple(obstacles)
-        dns = [o.north_m - own_n for o in obs]
-        des = [o.east_m - own_e for o in obs]
-        vn = [o.velocity_north_mps for o in obs]
-        ve = [o.velocity_east_mps for o in obs]
-        rad = [o.radius_m for o in obs]
-        ids = [o.id for o in obs]
-    keep = _in_range(dns, des, r) if prune else list(range(len(ids)))
-    if len(keep) == len(ids):
-        return keep, list(ids), dns, des, vn, ve, rad
-    return (
-        keep,
-        _pick(ids, keep),
-        _pick(dns, keep),
-        _pick(des, keep),
-        _pick(vn, keep),
-        _pick(ve, keep),
-        _pick(rad, keep),
-    )
-
-
-def _wrap_pi_rows(x: np.ndarray) -> np.ndarray:
-    """:func:`guidance_service.frames.wrap_pi` elementwise, in place (the same operations, so the
-    same floats: ``fmod(a + pi, 2 pi)``, plus ``2 pi`` where negative, 0 where that rounds up to
-    ``2 pi``, minus ``pi``)."""
-    x += _PI
-    np.fmod(x, TWO_PI, out=x)
-    np.add(x, TWO_PI, out=x, where=x < 0.0)
-    np.copyto(x, 0.0, where=x >= TWO_PI)  # only a negative remainder plus 2 pi can get there
-    x -= _PI
-    return x
-
-
-def _angles(
-    true_bearing: list[float], other_course: list[float], heading: float, own_course: float
-) -> tuple[list[float], list[float], list[float]]:
-    """``(beta, alpha, course difference)`` from the raw atan2 angles: every difference wrapped
-    as by :func:`~guidance_service.frames.wrap_pi` (numpy for many obstacles, else scalar)."""
-    if len(true_bearing) < _WRAP_VECTOR_MIN:
-        return (
-            [wrap_pi(t - heading) for t in true_bearing],
-            [wrap_pi(t + _PI - c) for t, c in zip(true_bearing, other_course, strict=True)],
-            [wrap_pi(c - own_course) for c in other_course],
+def _rows(
+    obstacles: Iterable[Obstacle], own_n: float, own_e: float, r: float, prune: bool
+) -> tuple[Iterable[_Row], bool]:
+    """The obstacles to assess as plain-float rows in input order, and whether the loop must still
+    test the range: objects are pruned by :func:`_object_rows`; :class:`ObstacleArrays` rows are
+    tested in the loop for a few obstacles and pruned with the same tests, vectorised, for many."""
+    if not isinstance(obstacles, ObstacleArrays):
+        if prune:
+            return _object_rows(obstacles, own_n, own_e, r), False
+        rows = (
+            (k, o.id, o.north_m, o.east_m, o.velocity_north_mps, o.velocity_east_mps, o.radius_m)
+            for k, o in enumerate(obstacles)
         )
-    x = np.array((true_bearing, true_bearing, other_course))
-    x[0] -= heading
-    alpha = x[1]
-    alpha += _PI
-    alpha -= x[2]
-    x[2] -= own_course
-    beta_l, alpha_l, dchi_l = _wrap_pi_rows(x).tolist()
-    return beta_l, alpha_l, dchi_l
-
-
-def _first_duplicate(ids: Iterable[str]) -> str:
-    seen: set[str] = set()
-    for oid in ids:
-        if oid in seen:
-            return oid
-        seen.add(oid)
-    raise AssertionError("no duplicate id")
+        return rows, False
+    v = obstacles.values
+    ids = obstacles.ids
+    if not prune or len(ids) <= _FEW:
+        return zip(range(len(ids)), ids, *v.T.tolist(), strict=True), prune
+    dn = v[:, 0] - own_n
+    de = v[:, 1] - own_e
+    ok = (dn <= r) & (dn >= -r) & (de <= r) & (de >= -r)
+    ok &= dn * dn + de * de <= r * r
+    keep = np.flatnonzero(ok).tolist()
+    return zip(keep, [ids[k] for k in keep], *v[keep].T.tolist(), strict=True), False
 
 
 def _assess_all(
@@ -322,10 +254,8 @@ def _assess_all(
     prune: bool,
     positions: list[int] | None = None,
 ) -> list[Encounter]:
-    """The assessment (the per-step hot path): the obstacles to assess as columns, their
-    distances and raw bearings and courses by ``math`` over the columns, the three angle
-    differences wrapped in one go, then one loop (locals only) for CPA, risk, side, situation and
-    role; appends each encounter's obstacle position to ``positions`` if given."""
+    """The assessment loop (one function, locals only: this is the per-step hot path); appends
+    each encounter's obstacle position to ``positions`` if given."""
     own_n, own_e, heading = own.north_m, own.east_m, own.heading_rad
     own_vn, own_ve = own.velocity_north_mps, own.velocity_east_mps
     if not math.isfinite(own_n + own_e + heading + own_vn + own_ve):
@@ -333,19 +263,7 @@ def _assess_all(
     moving = math.hypot(own_vn, own_ve) >= lim.min_speed and (own_vn or own_ve)
     own_course = course_rad(own_vn, own_ve) if moving else heading
     r = lim.range_m
-    keep, ids, dns, des, vns, ves, radii = _columns(obstacles, own_n, own_e, r, prune)
-    if not ids:
-        return []
-    if len(set(ids)) != len(ids):
-        raise ValueError(f"duplicate obstacle id {_first_duplicate(ids)!r}")
-    if positions is not None:
-        positions.extend(keep)
-    hypot, atan2 = math.hypot, math.atan2
-    dists = list(map(hypot, dns, des))
-    # raw atan2 angles (other_course is 0 for a stationary obstacle, as Obstacle.course_rad)
-    bearings = list(map(atan2, des, dns))
-    betas, alphas, dchis = _angles(bearings, list(map(atan2, ves, vns)), heading, own_course)
-    prevs = list(map(previous, ids)) if previous is not None else [None] * len(ids)
+    r2 = r * r
     safety, horizon, sector, stern, min_speed_sq = (
         lim.safety_m,
         lim.horizon_s,
@@ -353,13 +271,30 @@ def _assess_all(
         lim.stern,
         lim.min_speed_sq,
     )
-    blank = _EncounterBlank
-    new = object.__new__
     out: list[Encounter] = []
     append = out.append
-    for oid, prev, dn, de, ovn, ove, radius, dist, beta, alpha, dchi in zip(
-        ids, prevs, dns, des, vns, ves, radii, dists, betas, alphas, dchis, strict=True
-    ):
+    blank = _EncounterBlank
+    new = object.__new__
+    seen: set[str] = set()
+    rows, check = _rows(obstacles, own_n, own_e, r, prune)
+    for k, oid, obs_n, obs_e, ovn, ove, radius in rows:
+        dn = obs_n - own_n
+        if check and (dn > r or dn < -r):  # box test first: most far obstacles stop here
+            continue
+        de = obs_e - own_e
+        if check and (de > r or de < -r or dn * dn + de * de > r2):
+            continue
+        if oid in seen:
+            raise ValueError(f"duplicate obstacle id {oid!r}")
+        seen.add(oid)
+        prev = previous(oid) if previous is not None else None
+        dist = math.hypot(dn, de)
+        # raw atan2 angles; every difference is wrapped by frames.wrap_pi (= angle_diff)
+        true_bearing = math.atan2(de, dn)
+        beta = wrap_pi(true_bearing - heading)
+        other_course = math.atan2(ove, ovn)  # 0 for a stationary obstacle, as Obstacle.course_rad
+        alpha = wrap_pi(true_bearing + _PI - other_course)
+        dchi = wrap_pi(other_course - own_course)
         # cpa_tcpa_relative inlined (inputs are finite: Obstacle and own state are validated)
         vx = ovn - own_vn
         vy = ove - own_ve
@@ -368,7 +303,7 @@ def _assess_all(
             cpa, tcpa = dist, 0.0
         else:
             tcpa = -(dn * vx + de * vy) / vv
-            cpa = dist if tcpa < 0.0 else hypot(dn + vx * tcpa, de + vy * tcpa)
+            cpa = dist if tcpa < 0.0 else math.hypot(dn + vx * tcpa, de + vy * tcpa)
         d_safe = safety if safety >= radius else radius
         risk = dist < d_safe or (cpa < d_safe and 0.0 <= tcpa <= horizon)
 
@@ -402,23 +337,25 @@ def _assess_all(
                     else:
                         role, rule = _STAND_ON, "Rule 17"
         if blank is None:
-            append(Encounter(oid, situation, role, rule, side, dist, beta, alpha, dchi, cpa, tcpa, risk))
-            continue
-        e = new(blank)
-        e.obstacle_id = oid
-        e.situation = situation
-        e.role = role
-        e.rule = rule
-        e.side = side
-        e.distance_m = dist
-        e.relative_bearing_rad = beta
-        e.aspect_rad = alpha
-        e.course_difference_rad = dchi
-        e.cpa_m = cpa
-        e.tcpa_s = tcpa
-        e.risk = risk
-        e.__class__ = Encounter
+            e = Encounter(oid, situation, role, rule, side, dist, beta, alpha, dchi, cpa, tcpa, risk)
+        else:  # see _encounter_blank
+            e = new(blank)
+            e.obstacle_id = oid
+            e.situation = situation
+            e.role = role
+            e.rule = rule
+            e.side = side
+            e.distance_m = dist
+            e.relative_bearing_rad = beta
+            e.aspect_rad = alpha
+            e.course_difference_rad = dchi
+            e.cpa_m = cpa
+            e.tcpa_s = tcpa
+            e.risk = risk
+            e.__class__ = Encounter
         append(e)
+        if positions is not None:
+            positions.append(k)
     return out
 
 

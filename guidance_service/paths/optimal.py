@@ -138,11 +138,6 @@ _QP_QF = _readonly(2.0 * ENERGY_H[np.ix_(_FREE, _FIXED)])  # q = _QP_QF @ c_0[fi
 _QF_ROWS = tuple(tuple(float(v) for v in row[1:]) for row in _QP_QF)
 
 
-def _linear_term(c1: float, c2: float, c3: float, c7: float) -> np.ndarray:
-    """``q = 2 E^T H c_0`` for the fixed coordinates ``c_0 = (0, c1, c2, c3, 0, 0, 0, c7)``."""
-    return np.array([a * c1 + b * c2 + c * c3 + d * c7 for a, b, c, d in _QF_ROWS])
-
-
 # Longitudinal mode: A of (5.43) as printed (rows 1..10), b of (5.44) corrected (see docstring).
 # The bounds of (5.42), 0 <= chi_i <= L, follow from rows 1, 2, 6 and chi_1 >= 0 (row 11), so
 # they are not passed separately (fewer constraints, and the solver call is cheaper).
@@ -340,7 +335,7 @@ def _setup(prev: Sequence[Point], start: Point, end: Point, params: PathParams) 
     eps = params.curvature_eps_m
     reason = None
     mode = params.qp_mode
-    # q = 2 E^T H c_0 for c_0 = (0, c1, c2, c3, 0, 0, 0, c7) (_linear_term, written out); q and h
+    # q = 2 E^T H c_0 for c_0 = (0, c1, c2, c3, 0, 0, 0, c7) (``_QP_QF @ c_0[fixed]`` by _QF_ROWS); q and h
     # are views of one array (one numpy call), as the solver wants them: float64, contiguous
     (r0, r1, r2, r3), (t0, t1, t2, t3), (u0, u1, u2, u3) = _QF_ROWS
     if mode == "longitudinal":

@@ -240,10 +240,15 @@ def _rows(
         return zip(range(len(ids)), ids, *v.T.tolist(), strict=True), prune
     dn = v[:, 0] - own_n
     de = v[:, 1] - own_e
-    ok = (dn <= r) & (dn >= -r) & (de <= r) & (de >= -r)
-    ok &= dn * dn + de * de <= r * r
-    keep = np.flatnonzero(ok).tolist()
-    return zip(keep, [ids[k] for k in keep], *v[keep].T.tolist(), strict=True), False
+    ok = np.abs(dn) <= r  # the box test (|x| <= r is -r <= x <= r), then dn * dn + de * de <= r * r
+    ok &= np.abs(de) <= r
+    dn *= dn
+    de *= de
+    dn += de
+    ok &= dn <= r * r
+    idx = np.flatnonzero(ok)
+    keep = idx.tolist()
+    return zip(keep, [ids[k] for k in keep], *v[idx].T.tolist(), strict=True), False
 
 
 def _assess_all(

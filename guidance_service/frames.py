@@ -18,8 +18,13 @@ TWO_PI = 2.0 * math.pi
 
 
 def wrap_pi(angle_rad: float) -> float:
-    """Wrap an angle to [-pi, pi)."""
-    return wrap_2pi(angle_rad + math.pi) - math.pi
+    """Wrap an angle to [-pi, pi): ``wrap_2pi(angle_rad + pi) - pi``, written out (a hot path)."""
+    a = math.fmod(angle_rad + math.pi, TWO_PI)
+    if a < 0.0:
+        a += TWO_PI
+        if a >= TWO_PI:  # -tiny + 2*pi rounds to 2*pi
+            a = 0.0
+    return a - math.pi
 
 
 def wrap_2pi(angle_rad: float) -> float:

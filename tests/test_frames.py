@@ -50,3 +50,13 @@ def test_bearing_and_course_are_clockwise_from_north():
     assert math.isclose(frames.bearing_rad(0, 0, 0, 1), math.pi / 2)
     assert math.isclose(frames.bearing_rad(0, 0, -1, 0), math.pi)
     assert math.isclose(frames.course_rad(0.0, -1.0), 1.5 * math.pi)
+
+
+@given(st.floats(min_value=-1e6, max_value=1e6, allow_nan=False))
+def test_wrap_pi_equals_wrap_2pi_shifted_bit_for_bit(a):
+    assert frames.wrap_pi(a) == frames.wrap_2pi(a + math.pi) - math.pi
+
+
+def test_wrap_pi_of_the_tiny_negative_edge_is_minus_pi():
+    a = -math.pi - 1e-17  # a + pi rounds to a tiny negative number; + 2 pi rounds to 2 pi
+    assert frames.wrap_pi(a) == frames.wrap_2pi(a + math.pi) - math.pi

@@ -249,6 +249,20 @@ def acted_on(enc: Encounter) -> bool:
     return enc.situation is not Situation.NONE and (enc.role is not Role.NONE or enc.risk)
 
 
+def acted_on_positions(
+    encounters: Sequence[Encounter], index: Sequence[int]
+) -> tuple[list[Encounter], list[int]]:
+    """The encounters :func:`acted_on` selects (in order) and their entries of the parallel
+    ``index`` (e.g. ``PlannerInput.encounter_index``), without a function call per encounter."""
+    chosen: list[Encounter] = []
+    positions: list[int] = []
+    for e, k in zip(encounters, index, strict=True):
+        if e.situation is not _SIT_NONE and (e.role is not _ROLE_NONE or e.risk):  # acted_on(e)
+            chosen.append(e)
+            positions.append(k)
+    return chosen, positions
+
+
 def _urgency(enc: Encounter) -> tuple[int, float, float]:
     tcpa = enc.tcpa_s if enc.tcpa_s >= 0.0 else math.inf
     return (1 if _is_stand_on(enc) else 0, tcpa, enc.distance_m)
@@ -293,91 +307,227 @@ def colregs_filter_states(
     """:func:`colregs_filter` for the acted-on encounters ``active`` (:func:`acted_on`) with their
     obstacles' states (``None``: the encounter has no obstacle), so the caller need not build
     ``Obstacle`` objects."""
-    allowed = np.ones(dn.shape, dtype=bool) if mask is None else mask.copy()
-    notes: list[str] = []
     if not active:
-        return FilterResult(allowed, ())
-    course = own.course_rad
-    cos_c, sin_c = math.cos(course), math.sin(course)
-    giving_way = [e.obstacle_id for e in active if gives_way(e) and e.cpa_m < params.safety_cpa_m]
+        return FilterResult(np.ones(dn.shape, dtype=bool) if mask is None else mask.copy(), ())
+    n = dn.size
+    allowed = (1 << n) - 1 if mask is None else _bits(mask.ravel())
     if reach_m is None:
         reach_m = float(np.sqrt(np.max(dn * dn + de * de))) if dn.size else 0.0
+    allowed, notes = colregs_filter_bits(
+        origin, dn.ravel(), de.ravel(), own.course_rad, active, states, horizon_s, params, allowed, reach_m
+    )
+    return FilterResult(_unbits(allowed, n).reshape(dn.shape), tuple(notes))
+
+
+_SIT_NONE = Situation.NONE
+_ROLE_NONE = Role.NONE
+_HEAD_ON = Situation.HEAD_ON
+_CROSSING = Situation.CROSSING
+_OVERTAKING = Situation.OVERTAKING
+_OVERTAKEN = Situation.OVERTAKEN
+_GIVE_WAY = Role.GIVE_WAY
+_STAND_ON = Role.STAND_ON
+_NOTE, _LOS, _MASK, _PORT, _CONE = range(5)
+
+
+def _bits(mask: np.ndarray) -> int:
+    """A 1-D boolean mask as a Python int, element ``i`` at bit ``i``."""
+    return int.from_bytes(np.packbits(mask, bitorder="little").tobytes(), "little")
+
+
+def _unbits(bits: int, n: int) -> np.ndarray:
+    """The inverse of :func:`_bits`: a new boolean array of ``n`` elements."""
+    raw = np.frombuffer(bits.to_bytes((n + 7) >> 3, "little"), dtype=np.uint8)
+    return np.unpackbits(raw, count=n, bitorder="little").view(bool)
+
+
+def _row_bits(rows: np.ndarray) -> list[int]:
+    """:func:`_bits` of each row of a 2-D boolean array (one packing call)."""
+    packed = np.packbits(rows, axis=1, bitorder="little")
+    width = packed.shape[1]
+    if not width:
+        return [0] * packed.shape[0]
+    raw = packed.tobytes()
+    return [int.from_bytes(raw[k : k + width], "little") for k in range(0, len(raw), width)]
+
+
+def colregs_filter_bits(
+    origin: tuple[float, float],
+    dn: np.ndarray,
+    de: np.ndarray,
+    course: float,
+    active: Sequence[Encounter],
+    states: Sequence[ObstacleState | None],
+    horizon_s: float,
+    params: ColregsFilterParams,
+    allowed: int,
+    reach_m: float,
+) -> tuple[int, list[str]]:
+    """:func:`colregs_filter_states` on 1-D candidates with the masks as bitsets (bit ``i`` =
+    candidate ``i``), own course ``course`` (``OwnShip.course_rad``) and ``reach_m`` given: the
+    allowed set in, the narrowed set and the notes out. Each rule's mask is built with numpy (the
+    line-of-sight and the not-ahead-of-bow rules of all encounters in one array operation each)
+    and packed once; the narrowing is then ``&`` and ``bit_count`` on Python ints."""
+    notes: list[str] = []
+    if not active:
+        return allowed, notes
+    cos_c, sin_c = math.cos(course), math.sin(course)
     min_speed = max(params.min_course_speed_mps, _EPS)
-    # pass 1 (plain floats): the rules in the order they apply, notes in between; the
-    # line-of-sight rules of all encounters are then evaluated in one array operation
-    plan: list[tuple[str, str, int, object]] = []  # (obstacle id, rule name or note, kind, data)
+    # urgency (_urgency) without the function calls; sorted() compares only the keys and is stable
+    keys = []
+    for e in active:
+        sit = e.situation
+        tcpa = e.tcpa_s
+        stand = sit is _OVERTAKEN or (sit is _CROSSING and e.role is _STAND_ON)
+        keys.append((1 if stand else 0, tcpa if tcpa >= 0.0 else math.inf, e.distance_m))
+    giving_way: list[str] | None = None  # built when a stand-on encounter needs it
+    # pass 1 (plain floats): the rules in the order they apply, notes in between
+    plan: list[tuple[str, str, int, int]] = []  # (obstacle id, rule name or note, kind, row)
     lines: list[tuple[float, float]] = []
-    for enc, other in sorted(zip(active, states, strict=True), key=_urgency_of_pair):
+    bows: list[tuple[float, float, float, float, float, float, float]] = []
+    o_n0, o_e0 = origin[0], origin[1]
+    for i in sorted(range(len(keys)), key=keys.__getitem__):
+        enc = active[i]
+        other = states[i]
         oid = enc.obstacle_id
         if other is None:
-            plan.append((oid, f"{oid}: encounter without obstacle, ignored", _NOTE, None))
+            plan.append((oid, f"{oid}: encounter without obstacle, ignored", _NOTE, 0))
             continue
         o_n, o_e, o_vn, o_ve = other[0], other[1], other[2], other[3]
         pn = o_n + o_vn * horizon_s
         pe = o_e + o_ve * horizon_s
-        los = (pn - origin[0], pe - origin[1])
+        los = (pn - o_n0, pe - o_e0)
         forward = los[0] * cos_c + los[1] * sin_c > 0.0  # forward of own beam
         sit = enc.situation
-        if sit is Situation.HEAD_ON:
+        if sit is _HEAD_ON:
             if forward:
                 plan.append((oid, "Rule 14 starboard of line of sight", _LOS, len(lines)))
                 lines.append(los)
-        elif sit is Situation.CROSSING and enc.role is Role.GIVE_WAY:
+        elif sit is _CROSSING and enc.role is _GIVE_WAY:
             if forward:
                 plan.append((oid, "Rule 15 starboard of line of sight", _LOS, len(lines)))
                 lines.append(los)
             speed = math.hypot(o_vn, o_ve)  # Obstacle.speed_mps
             if speed >= min_speed:
-                bow = _not_ahead_of_bow_state(origin, dn, de, other, speed, horizon_s, reach_m)
-                plan.append((oid, "Rule 15 not ahead of bow", _MASK, bow))
-        elif sit is Situation.OVERTAKING:
+                row = _bow_row(o_n0, o_e0, other, speed, reach_m, bows)
+                plan.append((oid, "Rule 15 not ahead of bow", _MASK, row))
+        elif sit is _OVERTAKING:
             speed = math.hypot(o_vn, o_ve)
             if speed >= min_speed:
-                bow = _not_ahead_of_bow_state(origin, dn, de, other, speed, horizon_s, reach_m)
-                plan.append((oid, "Rule 13 not ahead of bow", _MASK, bow))
+                row = _bow_row(o_n0, o_e0, other, speed, reach_m, bows)
+                plan.append((oid, "Rule 13 not ahead of bow", _MASK, row))
             if forward and params.overtaking_side == "starboard":
                 plan.append((oid, "Rule 13 starboard of line of sight", _LOS, len(lines)))
                 lines.append(los)
-        elif _is_stand_on(enc):
+        elif sit is _OVERTAKEN or (sit is _CROSSING and enc.role is _STAND_ON):  # _is_stand_on
             if _must_act(enc, params):
-                plan.append((oid, f"{oid}: Rule 17(b) stand-on acts (cpa {enc.cpa_m:.2f} m)", _NOTE, None))
+                plan.append((oid, f"{oid}: Rule 17(b) stand-on acts (cpa {enc.cpa_m:.2f} m)", _NOTE, 0))
                 if enc.relative_bearing_rad < 0.0:  # port side, also within the bow sector
-                    plan.append((oid, "Rule 17(c) no port turn", _PORT, None))
-            elif giving_way:
+                    plan.append((oid, "Rule 17(c) no port turn", _PORT, 0))
+                continue
+            if giving_way is None:
+                safety = params.safety_cpa_m
+                giving_way = [  # gives_way(e), inline
+                    e.obstacle_id
+                    for e in active
+                    if (
+                        (s := e.situation) is _HEAD_ON
+                        or s is _OVERTAKING
+                        or (s is _CROSSING and e.role is _GIVE_WAY)
+                    )
+                    and e.cpa_m < safety
+                ]
+            if giving_way:
                 note = f"{oid}: Rule 17(a) suspended, giving way to {', '.join(giving_way)}"
-                plan.append((oid, note, _NOTE, None))
+                plan.append((oid, note, _NOTE, 0))
             else:
-                plan.append((oid, "Rule 17(a) keep course", _CONE, None))
-    # pass 2: narrow rule by rule (each rule that would empty the set is skipped)
-    sight = _starboard_of_lines(lines, dn, de) if lines else None
-    port = None
-    kept = int(np.count_nonzero(allowed))
-    for oid, name, kind, data in plan:
+                plan.append((oid, "Rule 17(a) keep course", _CONE, 0))
+    # the rule masks as bitsets, each family in one array operation
+    sight = _row_bits(_starboard_of_lines(lines, dn, de)) if lines else []
+    full = (1 << dn.shape[0]) - 1
+    bow = [full ^ b for b in _row_bits(_ahead_of_bow_rows(bows, dn, de, horizon_s))] if bows else []
+    port: int | None = None
+    # pass 2: narrow rule by rule (each rule that would empty the set is skipped), as _narrow
+    kept = allowed.bit_count()
+    for oid, name, kind, row in plan:
         if kind == _NOTE:
             notes.append(name)
             continue
         if kind == _LOS:
-            rule = sight[data]  # type: ignore[index]
+            rule = sight[row]
         elif kind == _MASK:
-            rule = data  # type: ignore[assignment]
+            if row < 0:  # keeps every candidate
+                if not kept:
+                    notes.append(f"{oid}: {name} would remove all candidates, skipped")
+                continue
+            rule = bow[row]
         elif kind == _PORT:
             if port is None:
-                port = no_port_turn(course, dn, de)
+                port = _bits(no_port_turn(course, dn, de))
             rule = port
         else:
-            rule = within_course(course, params.stand_on_half_angle_rad, dn, de, allowed)
-        allowed, kept = _narrow(allowed, kept, rule, oid, name, notes)
-    return FilterResult(allowed, tuple(notes))
+            among = _unbits(allowed, dn.shape[0])
+            rule = _bits(within_course(course, params.stand_on_half_angle_rad, dn, de, among))
+        narrowed = allowed & rule
+        k = narrowed.bit_count()
+        if not k:
+            notes.append(f"{oid}: {name} would remove all candidates, skipped")
+            continue
+        if k < kept:
+            notes.append(f"{oid}: {name} removed {kept - k}")
+        allowed, kept = narrowed, k
+    return allowed, notes
 
 
-_NOTE, _LOS, _MASK, _PORT, _CONE = range(5)
+def _bow_row(
+    o_n0: float,
+    o_e0: float,
+    other: ObstacleState,
+    speed: float,
+    reach_m: float,
+    bows: list[tuple[float, float, float, float, float, float, float]],
+) -> int:
+    """The scalar part of :func:`_not_ahead_of_bow_state` for the origin ``(o_n0, o_e0)``: -1
+    when the rule keeps every candidate, else the row of its parameters appended to ``bows``."""
+    un = other[2] / speed
+    ue = other[3] / speed
+    rn0 = o_n0 - other[0]
+    re0 = o_e0 - other[1]
+    c0 = un * re0 - ue * rn0
+    if abs(c0) > reach_m or not (c0 > 0.0 or c0 < 0.0):  # far from the course line, or on it
+        return -1
+    bows.append((un, ue, rn0, re0, c0, 1.0 if c0 > 0.0 else -1.0, speed))
+    return len(bows) - 1
+
+
+def _ahead_of_bow_rows(
+    bows: Sequence[tuple[float, float, float, float, float, float, float]],
+    dn: np.ndarray,
+    de: np.ndarray,
+    horizon_s: float,
+) -> np.ndarray:
+    """The candidates :func:`_not_ahead_of_bow_state` removes, one row per ``bows`` entry (its
+    scalar part, :func:`_bow_row`), with the same arithmetic element by element; the side test
+    ``c1 <= 0`` (``c0 > 0``) or ``c1 >= 0`` (``c0 < 0``) is ``sign(c0) c1 <= 0`` (exact)."""
+    if len(bows) == 1:  # plain floats: the same values, fewer numpy calls
+        un, ue, rn0, re0, c0, sign, speed = bows[0]
+    else:
+        un, ue, rn0, re0, c0, sign, speed = np.array(bows).T[:, :, None]
+    c1 = c0 + (un * de - ue * dn)
+    crosses = c1 * sign <= 0.0
+    s = c0 / np.where(crosses, c0 - c1, 1.0)
+    np.maximum(s, 0.0, out=s)
+    np.minimum(s, 1.0, out=s)
+    along = un * (rn0 + s * dn) + ue * (re0 + s * de) - s * speed * horizon_s
+    return (crosses & (along > 0.0)).reshape(len(bows), dn.shape[0])
 
 
 def _starboard_of_lines(lines: Sequence[tuple[float, float]], dn: np.ndarray, de: np.ndarray) -> np.ndarray:
     """:func:`starboard_of_line` for several lines at once, one row per line (the same values)."""
-    ln = np.array([a for a, _ in lines])[:, None]
-    le = np.array([b for _, b in lines])[:, None]
-    thr = np.array([_EPS * math.hypot(a, b) for a, b in lines])[:, None]
+    if len(lines) == 1:
+        a, b = lines[0]
+        return (a * de - b * dn > _EPS * math.hypot(a, b))[None, :]
+    ln, le, thr = np.array([(a, b, _EPS * math.hypot(a, b)) for a, b in lines]).T[:, :, None]
     return ln * de - le * dn > thr
 
 

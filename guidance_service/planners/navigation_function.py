@@ -101,8 +101,11 @@ from guidance_service.params.schema import ParamError, field_spec
 from guidance_service.planners.base import PlannerInput, PlannerStep, Variant, encounter_states
 from guidance_service.planners.colregs_filter import (
     ColregsFilterParams,
+    _bits,
+    _unbits,
     acted_on,
-    colregs_filter_states,
+    acted_on_positions,
+    colregs_filter_bits,
     narrow_mask,
 )
 from guidance_service.world import Obstacle, Workspace
@@ -430,6 +433,23 @@ def _single_ring(dn: float, de: float) -> _Ring:
     return _Ring(z, z, a, b, feat, feat[:, :4].copy(), 0.0, 0.0, *_ring_tables(z, z, feat))
 
 
+def _near(
+    obs: np.ndarray, q2: np.ndarray, params: NavigationFunctionParams, reach_m: float, horizon_s: float
+) -> np.ndarray:
+    """Positions of the obstacles (``obs`` columns as :func:`_relative_columns`, ``q2`` their
+    squared distances to the current node) that can block or conflict with a candidate: own ship
+    stays within ``reach_m`` of the node and an obstacle moves ``|v| horizon_s`` at most, so one
+    farther than ``max(r_i + clearance_m, R) + reach_m + |v_i| horizon_s`` from the node never
+    comes within its keep-out radius or R of own ship (the bound is widened by 1e-9 relative +
+    1 um, far above the rounding of the checks, so it drops only obstacles that cannot count)."""
+    lim = np.maximum(obs[4] + params.clearance_m, params.conflict_range_m)
+    lim += reach_m
+    lim += np.hypot(obs[2], obs[3]) * horizon_s
+    lim *= 1.0 + 1e-9
+    lim += 1e-6
+    return np.flatnonzero(q2 <= lim * lim)
+
+
 def _distance_columns(qn: np.ndarray, qe: np.ndarray) -> np.ndarray:
     """``(4, K)`` columns with ``feat4 @ cols = |offset - q|^2`` for points ``q`` relative to the
     current node: ``|o|^2 - 2 o.q + |q|^2``."""
@@ -513,6 +533,220 @@ def _motion_columns(near: np.ndarray, dt: float, tau: float) -> np.ndarray:
             z + z + [-tau * (a * c + b * d) for a, b, c, d in zip(qn, qe, vn, ve, strict=True)],
         ]
     )
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class _Rows:
+    """The ring rows a step can choose, in row-major order (:func:`_rows`), then the current node
+    (the last row); with ``dn``, ``de``, ``safe_len`` and ``origin`` as in :class:`_Ring`."""
+
+    ring: _Ring
+    index: np.ndarray  # the rows' positions in ``ring`` (the current node last)
+    di: np.ndarray
+    dj: np.ndarray
+    dn: np.ndarray
+    de: np.ndarray
+    length: np.ndarray  # |offset| (ring.feat[:, 6])
+    safe_len: np.ndarray
+    origin: np.ndarray  # only the last row
+    runs: tuple[tuple[int, int], ...]  # ``index`` as runs of consecutive ring rows [a, b)
+
+
+@lru_cache(maxsize=32)
+def _rows(n_r: int, d_x: float, d_y: float, min_step_cells: int) -> _Rows:
+    """The rows of :func:`_ring` with Chebyshev distance ``>= max(min_step_cells, 1)`` (the only
+    ones a step can choose) and the current node (memoised, read-only arrays)."""
+    ring = _ring(n_r, d_x, d_y)
+    index = np.append(np.flatnonzero(ring.cheb >= max(min_step_cells, 1)), ring.dn.shape[0] - 1)
+    starts = [0, *np.flatnonzero(np.diff(index) != 1) + 1]
+    ends = [*starts[1:], index.shape[0]]
+    rows = _Rows(
+        ring,
+        index,
+        *(
+            a[index]
+            for a in (ring.di, ring.dj, ring.dn, ring.de, ring.feat[:, 6], ring.safe_len, ring.origin)
+        ),
+        tuple((int(index[a]), int(index[b - 1]) + 1) for a, b in zip(starts, ends, strict=True)),
+    )
+    for a in (index, rows.di, rows.dj, rows.dn, rows.de, rows.length, rows.safe_len, rows.origin):
+        a.flags.writeable = False
+    return rows
+
+
+def _log_sums(d2: np.ndarray, rows: _Rows) -> np.ndarray:
+    """``sum_i log d2[r, i]`` for the ring rows ``r`` of ``rows.index``, the log taken in place on
+    ``d2`` (ring rows x points; the squared distances are not needed any more). With few points
+    every ring row is taken (one call); with many only the runs of rows evaluated, and no second
+    (rows x points) array: a large temporary leaves the next step's matrix product writing to
+    memory out of cache, which costs more than the logs saved."""
+    if d2.shape[1] < 128 or len(rows.runs) == 1:
+        return np.log(d2, out=d2).sum(axis=1)[rows.index]
+    sums = np.empty(d2.shape[0])
+    for a, b in rows.runs:
+        part = d2[a:b]
+        np.log(part, out=part).sum(axis=1, out=sums[a:b])
+    return sums[rows.index]
+
+
+#: up to this many near obstacles the per-obstacle table of :func:`_clearance_turning` is built
+#: from Python floats (fewer numpy calls); numpy beyond (the same values)
+_FEW_NEAR = 16
+
+
+def _width(k: int) -> int:
+    """Obstacle columns of :func:`_clearance_turning` for ``k`` obstacles: 1, 2, 4, 8 or a multiple
+    of 8 (a row's flags are then one 8-, 16-, 32- or 64-bit word, or several 64-bit words)."""
+    if k <= 8:
+        return 1 if k <= 1 else 2 if k == 2 else 4 if k <= 4 else 8
+    return (k + 7) & ~7
+
+
+_WORD = {1: np.uint8, 2: np.uint16, 4: np.uint32, 8: np.uint64}
+
+
+def _any_rows(flags: np.ndarray, m: int, p: int) -> np.ndarray:
+    """Per row, whether any of its ``p`` (:func:`_width`) flags in the flat ``(m * p,)`` boolean
+    array is set: each row's bytes read as one word (``p`` <= 8) or ``p / 8`` 64-bit words."""
+    if p <= 8:
+        return flags.view(_WORD[p]) != 0
+    return flags.view(np.uint64).reshape(m, p >> 3).any(axis=1)
+
+
+@lru_cache(maxsize=64)
+def _row_tiles(rows: _Rows, tau: float, p: int) -> tuple[np.ndarray, np.ndarray]:
+    """The ring rows' offsets ``(2, M p)`` and run times ``tau |offset|`` (twice, ``(2, M p)``),
+    each repeated ``p`` times (the flat layout of :func:`_clearance_turning`; read-only)."""
+    return _tiles(rows.dn, rows.de, tau * rows.length, p)
+
+
+def _tiles(on: np.ndarray, oe: np.ndarray, run: np.ndarray, p: int) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_row_tiles` for any rows."""
+    out = np.array([on, oe, run, run]).repeat(p, axis=1)
+    out.flags.writeable = False
+    return out[0:2], out[2:4]
+
+
+def _obstacle_table(near: np.ndarray, dt: float, conflict_m: float | None, p: int) -> np.ndarray:
+    """``(10, p)`` per near obstacle (``near``: north, east relative to the node, v_north,
+    v_east, keep-out radius): q (2), v (2), v dt (2), ``max(t_cpa, 0)`` twice, ``r^2`` and the
+    conflict threshold ``R^2``; ``t_cpa = -(q.v) / |v|^2`` (0 without motion) is when the
+    obstacle passes closest to the node. The columns past the obstacles: a point at the node with
+    thresholds -inf (never blocks, never conflicts)."""
+    k = near.shape[1]
+    cr2 = conflict_m * conflict_m if conflict_m is not None else -math.inf
+    pad = [0.0] * (p - k)
+    ninf = [-math.inf] * (p - k)
+    if k <= _FEW_NEAR:
+        qn, qe, vn, ve, r = near.tolist()
+        tcp = [
+            max(-(a * c + b * d) / vv, 0.0) if (vv := c * c + d * d) > 0.0 else 0.0
+            for a, b, c, d in zip(qn, qe, vn, ve, strict=True)
+        ]
+        return np.array(
+            [
+                qn + pad,
+                qe + pad,
+                vn + pad,
+                ve + pad,
+                [c * dt for c in vn] + pad,
+                [d * dt for d in ve] + pad,
+                tcp + pad,
+                tcp + pad,
+                [x * x for x in r] + ninf,
+                [cr2] * k + ninf,
+            ]
+        )
+    qn, qe, vn, ve, r = near
+    vv = vn * vn + ve * ve
+    t_cpa = np.where(vv > 0.0, -(qn * vn + qe * ve) / np.where(vv > 0.0, vv, 1.0), 0.0)
+    tab = np.empty((10, p))
+    tab[:, k:] = np.array([0.0] * 8 + [-math.inf] * 2)[:, None]
+    tab[0:4, :k] = near[0:4]
+    np.multiply(near[2:4], dt, out=tab[4:6, :k])
+    np.maximum(t_cpa, 0.0, out=tab[6, :k])
+    tab[7, :k] = tab[6, :k]
+    np.multiply(r, r, out=tab[8, :k])
+    tab[9, :k] = cr2
+    return tab
+
+
+def _clearance_turning(
+    o2: np.ndarray,
+    run2: np.ndarray,
+    delay_s: np.ndarray,
+    d0: np.ndarray,
+    near: np.ndarray,
+    qq: np.ndarray,
+    dt: float,
+    conflict_m: float | None,
+    node_last: bool = False,
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """:func:`_clearance_delayed` with ``swept`` for ``M`` rows given by their offsets and run
+    times ``tau |offset|`` (``o2``, ``run2``: :func:`_row_tiles`) and turn delays ``delay_s``;
+    ``d0`` are the rows' squared distances to the obstacles ``near`` now, ``(M, P)`` with ``P =
+    _width(K)`` (any finite values past the ``K`` obstacles).
+
+    The same arithmetic element by element, on flat ``M * P`` arrays (row-major: row, obstacle;
+    north and east stacked) in which the per-row and the per-obstacle values are repeated once,
+    so every operation is elementwise on equal shapes (numpy's fast path) instead of
+    broadcasting rows against obstacles; the padding obstacles never block nor conflict, and the
+    per-row "any" over the obstacles reads each row's ``P`` flags as words (:func:`_any_rows`).
+    With ``node_last`` the last row is the current node (offset 0): its ``blocked`` flag is not
+    computed exactly (the caller never uses it), only its ``in_conflict``."""
+    m = delay_s.shape[0]
+    k = near.shape[1]
+    p = d0.shape[1]
+    f = m * p
+    tab = np.empty((10, m, p))
+    tab[...] = _obstacle_table(near, dt, conflict_m, p)[:, None, :]
+    tab = tab.reshape(10, f)
+    q2, v2, vdt2, tcp2, r2, cr2 = tab[0:2], tab[2:4], tab[4:6], tab[6:8], tab[8], tab[9]
+    dl2 = np.empty((2, m, p))
+    dl2[...] = delay_s[:, None]
+    dl2 = dl2.reshape(2, f)
+    # d1 = (on - qn - vn dt)^2 + (oe - qe - ve dt)^2
+    x = o2 - q2
+    x -= vdt2
+    x *= x
+    d1 = x[0] + x[1]
+    # the obstacles relative to own ship at the end of the turn, and their displacement over the run
+    pos = v2 * dl2
+    pos += q2  # qn + vn dl
+    disp = v2 * run2
+    np.subtract(o2, disp, out=disp)  # on - vn run
+    # closest approach to the node during the turn: t1 = min(max(t_cpa, 0), dl)
+    y = np.minimum(tcp2, dl2)
+    y *= v2
+    y += q2
+    y *= y
+    m1 = y[0] + y[1]
+    sq = disp * disp
+    e2 = sq[0] + sq[1]
+    np.multiply(pos, disp, out=sq)
+    num = sq[0] + sq[1]
+    if e2[: f - p if node_last else f].all():  # the node's row has e2 = 0; its s is not used
+        s = num / e2
+    else:  # no displacement over the run: s = 0
+        s = np.divide(num, e2, out=np.zeros(f), where=e2 > 0.0)
+    np.maximum(s, 0.0, out=s)
+    np.minimum(s, 1.0, out=s)
+    np.multiply(disp, s, out=sq)
+    np.subtract(pos, sq, out=sq)
+    sq *= sq
+    m2 = np.minimum(m1, sq[0] + sq[1])
+    inside = qq <= near[4] * near[4]
+    if np.count_nonzero(inside):  # only the arrival point for an obstacle the node is inside
+        pos -= disp
+        pos *= pos
+        ins = np.zeros(p, dtype=bool)
+        ins[:k] = inside
+        m2 = np.where(np.tile(ins, m), pos[0] + pos[1], m2)
+    d01 = np.minimum(d0.reshape(f), d1)
+    hit = _any_rows(np.minimum(d01, m2) <= r2, m, p)
+    if conflict_m is None:
+        return hit, None
+    return hit, _any_rows(d01 <= cr2, m, p)
 
 
 def _clearance(
@@ -644,18 +878,29 @@ def _step(
     """The step in the frame of the current node ``p_c``. All squared distances of candidate
     ``c = p_c + o`` to points ``q`` (obstacles, target, workspace centre, relative to ``p_c``) are
     ``|o|^2 - 2 o.q + |q|^2``: one matrix product of the cached offset features with per-point
-    columns, instead of elementwise differences over candidates x obstacles."""
+    columns, instead of elementwise differences over candidates x obstacles.
+
+    Only the rows a step can choose are evaluated further (:func:`_rows`: Chebyshev distance
+    ``>= min_step_cells``, in row-major order, so ties still go to the first in row-major order)
+    and the current node (last): the other rows can never be allowed, so their checks, potential
+    and rules cannot change the choice, the counts or the notes."""
     ws = inp.workspace
     n_r = params.n_r
-    dx, dy = ws.d_x, ws.d_y
-    i0, j0 = ws.nearest_node(*cur)
-    pc = ws.node(i0, j0)
-    ring = _ring(n_r, dx, dy)
-    m = ring.dn.shape[0] - 1  # rows 0..m-1: candidates; row m: the current node
-    nx, ny = ws.cells
+    size, cells = ws.size_m, ws.cells
+    dx = size[0] / cells[0]  # Workspace.d_x, d_y, nearest_node and node, inline
+    dy = size[1] / cells[1]
+    north_min = ws.center_m[0] - 0.5 * size[0]
+    east_min = ws.center_m[1] - 0.5 * size[1]
+    nx, ny = cells
+    i0 = min(max(round((cur[0] - north_min) / dx), 0), nx)
+    j0 = min(max(round((cur[1] - east_min) / dy), 0), ny)
+    pc = (north_min + i0 * dx, east_min + j0 * dy)
+    rows = _rows(n_r, dx, dy, params.min_step_cells)
+    ring = rows.ring
+    m = rows.dn.shape[0] - 1  # rows 0..m-1: candidates; row m: the current node
     if i0 < n_r or j0 < n_r or i0 + n_r > nx or j0 + n_r > ny:  # near the edge of the grid
-        ii = ring.di + i0
-        jj = ring.dj + j0
+        ii = rows.di + i0
+        jj = rows.dj + j0
         free = (ii >= 0) & (ii <= nx) & (jj >= 0) & (jj <= ny)
     else:
         free = np.ones(m + 1, dtype=bool)
@@ -669,37 +914,39 @@ def _step(
     radius[radius <= 0.0] = params.obstacle_radius_m
     # columns: obstacles now, target, workspace centre (relative to p_c)
     cols = _distance_columns(rel[0], rel[1])
-    sq = ring.feat4 @ cols  # (m + 1, n_obs + 2) squared distances
-    d2 = sq[:, :n_obs]
     q2 = cols[2, :n_obs]
     tn, te = float(rel[0, -2]), float(rel[1, -2])
     r2 = radius * radius
     pc_inside = np.count_nonzero(q2 <= r2) > 0
-    if n_obs:  # a common bound: near obstacles may reach a candidate within the step
-        v_max = float(np.abs(obs[2:4]).max()) * math.sqrt(2.0)
-        lim = (
-            max(float(radius.max()) + params.clearance_m, params.conflict_range_m)
-            + ring.reach_m
-            + v_max
-            * max(dt, ring.reach_m * tau + (math.pi / params.turn_rate_rps if params.turn_rate_rps else 0.0))
-        )
-        near = np.flatnonzero(q2 <= lim * lim + 1e-9)
+    if n_obs:  # near obstacles: those that may reach a candidate's leg within the step
+        near = _near(obs, q2, params, ring.reach_m, max(dt, ring.reach_m * tau + (
+            math.pi / params.turn_rate_rps if params.turn_rate_rps else 0.0)))  # fmt: skip
     else:
         near = np.empty(0, dtype=np.intp)
+    k = near.shape[0]
+    course = inp.own.course_rad
+    delayed = params.turn_rate_rps > 0.0 and tau > 0.0
+    turning = delayed and params.swept_check  # the default: _clearance_turning
+    sq = ring.feat4 @ cols  # (ring rows, n_obs + 2) squared distances
     in_conflict = np.zeros(m + 1, dtype=bool)
     notes: list[str] = []
     near_obs = obs[:, near]
     if params.clearance_m > 0.0:  # keep-out circles r_i + clearance for the candidate checks
-        near_obs = near_obs.copy()
         near_obs[4] += params.clearance_m
-    course = inp.own.course_rad
-    delayed = params.turn_rate_rps > 0.0 and tau > 0.0
-    turn = _turn_angles(ring, course) if (delayed or params.turn_weight > 0.0) else None
+    turn = _turn_angles(rows, course) if (delayed or params.turn_weight > 0.0) else None
+    if turning and k:  # near obstacles padded to _width(k) columns with a finite one (the target)
+        near_pad = np.append(near, np.full(_width(k) - k, n_obs))
 
     if max(abs(tn) / dx, abs(te) / dy) <= n_r + 1e-9:  # the target within range: take it if clear
         t_ring = _single_ring(tn, te)
         t_d0 = t_ring.feat4 @ cols[:, near]
-        if delayed:
+        if turning and k:
+            t_pad = np.zeros((1, near_pad.shape[0]))
+            t_pad[:, :k] = t_d0
+            t_delay = _turn_angles(t_ring, course) / params.turn_rate_rps
+            t_o2, t_run2 = _tiles(t_ring.dn, t_ring.de, tau * t_ring.feat[:, 6], t_pad.shape[1])
+            t_blocked, _ = _clearance_turning(t_o2, t_run2, t_delay, t_pad, near_obs, q2[near], dt, None)
+        elif delayed:
             t_delay = _turn_angles(t_ring, course) / params.turn_rate_rps
             t_blocked, _ = _clearance_delayed(
                 t_ring, t_delay, t_d0, near_obs, q2[near], dt, tau, params.swept_check, None
@@ -709,33 +956,38 @@ def _step(
         if not t_blocked[0]:
             return PlannerStep(target, True, 0.0, 1, False, ("target within range",))
         notes.append("target within range but blocked")
-    if near.shape[0]:
+    if k:
         conflict_m = params.conflict_range_m if variant is Variant.COLREGS else None
-        if delayed and turn is not None:  # a turn of |a| before the leg takes |a| / turn_rate
-            blocked, conflict = _clearance_delayed(
-                ring, turn / params.turn_rate_rps, d2[:, near], near_obs, q2[near], dt, tau,
-                params.swept_check, conflict_m,
+        if turning and turn is not None:  # a turn of |a| before the leg takes |a| / turn_rate
+            blocked, conflict = _clearance_turning(
+                *_row_tiles(rows, tau, near_pad.shape[0]), turn / params.turn_rate_rps,
+                sq[rows.index[:, None], near_pad], near_obs, q2[near], dt, conflict_m, True,
             )  # fmt: skip
-        else:
-            blocked, conflict = _clearance(
-                ring, d2[:, near], near_obs, q2[near], dt, tau, params.swept_check, conflict_m
-            )
+        else:  # the other settings: the reference checks over the whole ring, then the rows
+            if delayed:
+                blocked, conflict = _clearance_delayed(
+                    ring, _turn_angles(ring, course) / params.turn_rate_rps, sq[:, near], near_obs,
+                    q2[near], dt, tau, params.swept_check, conflict_m,
+                )  # fmt: skip
+            else:
+                blocked, conflict = _clearance(
+                    ring, sq[:, near], near_obs, q2[near], dt, tau, params.swept_check, conflict_m
+                )
+            blocked = blocked[rows.index]
+            if conflict is not None:
+                conflict = conflict[rows.index]
         free &= ~blocked
         if conflict is not None:
             in_conflict = conflict
     free[m] = False
-    if params.min_step_cells > 1:  # no short legs (the C3 join of section 5.3 needs room)
-        free &= ring.cheb >= params.min_step_cells
 
     # (5.1) at the current time for every row (rows inside obstacles are not free)
-    g = sq[:, n_obs]
+    g = sq[rows.index, n_obs]
     lg = np.log(g)
     r0 = boundary_radius_m(ws, params)
-    lb0 = np.log(np.maximum(r0 * r0 - sq[:, n_obs + 1], 0.0)) if r0 is not None else 0.0
+    lb0 = np.log(np.maximum(r0 * r0 - sq[rows.index, n_obs + 1], 0.0)) if r0 is not None else 0.0
     klg = params.kappa * lg
-    # sum_i log beta_i: the log in place (the squared distances are not needed any more; no
-    # second (rows x obstacles) temporary, which with many obstacles costs page faults)
-    lu_cur = np.logaddexp(0.0, np.log(d2, out=d2).sum(axis=1) + (lb0 - klg)) / -params.kappa
+    lu_cur = np.logaddexp(0.0, _log_sums(sq[:, :n_obs], rows) + (lb0 - klg)) / -params.kappa
     if pc_inside:
         lu_cur[m] = 0.0
     f = np.exp(lu_cur) + params.gamma1 * np.sqrt(g)
@@ -748,16 +1000,22 @@ def _step(
 
     if variant is Variant.COLREGS:
         if inp.encounters:
-            active, states = encounter_states(inp, acted_on)
-            res = colregs_filter_states(
-                pc, ring.dn, ring.de, inp.own, active, states, dt, params.colregs, allowed, ring.reach_sq_m
-            )
-            allowed = res.mask
-            notes.extend(res.notes)
+            obstacles = inp.obstacles
+            if len(inp.encounter_index) == len(inp.encounters) and isinstance(obstacles, ObstacleArrays):
+                active, positions = acted_on_positions(inp.encounters, inp.encounter_index)
+                states = obstacles.states(positions)
+            else:
+                active, states = encounter_states(inp, acted_on)
+            if active:
+                bits, rule_notes = colregs_filter_bits(
+                    pc, rows.dn, rows.de, course, active, states, dt, params.colregs, _bits(allowed),
+                    ring.reach_sq_m,
+                )  # fmt: skip
+                allowed = _unbits(bits, m + 1)
+                notes.extend(rule_notes)
         if dt > 0.0 and np.count_nonzero(in_conflict):
             cols_n = _distance_columns(obs[0] + obs[2] * dt, obs[1] + obs[3] * dt)
-            d2n = ring.feat4 @ cols_n
-            lu_next = np.logaddexp(0.0, np.log(d2n, out=d2n).sum(axis=1) + (lb0 - klg)) / -params.kappa
+            lu_next = np.logaddexp(0.0, _log_sums(ring.feat4 @ cols_n, rows) + (lb0 - klg)) / -params.kappa
             if pc_inside or np.count_nonzero(cols_n[2] <= r2):
                 lu_next[m] = 0.0
             allowed = _delta_u_rules(lu_cur, lu_next, in_conflict, allowed, notes)
@@ -766,7 +1024,7 @@ def _step(
     best = int(np.where(allowed, f_sel, np.inf).argmin())
     if stuck:
         notes.append("no candidate improves on the current node (local minimum or saddle)")
-    nxt = (float(ring.dn[best] + pc[0]), float(ring.de[best] + pc[1]))
+    nxt = (float(rows.dn[best] + pc[0]), float(rows.de[best] + pc[1]))
     return PlannerStep(nxt, False, float(f[best]), np.count_nonzero(allowed), stuck, tuple(notes))
 
 

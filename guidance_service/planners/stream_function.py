@@ -137,6 +137,7 @@ import numpy as np
 from guidance_service.encounters.types import Encounter, Role, Situation
 from guidance_service.frames import angle_diff, bearing_rad
 from guidance_service.params.schema import ParamError, field_spec
+from guidance_service.planners import _sf_kernels as _k
 from guidance_service.planners.base import PlannerInput, PlannerStep, Variant, encounter_states
 from guidance_service.planners.colregs_filter import acted_on, no_port_turn, within_course
 from guidance_service.planners.vortex import _strength_pairs, stand_on_acts_radius, vortex_strengths
@@ -784,7 +785,130 @@ def _reach_keep(
 
 
 def step(inp: PlannerInput, params: StreamFunctionParams, variant: Variant = Variant.COLREGS) -> PlannerStep:
-    """Choose the next waypoint by Algorithm 3 ((5.26)-(5.27)); see the module docstring."""
+    """Choose the next waypoint by Algorithm 3 ((5.26)-(5.27)); see the module docstring.
+
+    The candidate x obstacle math runs in the compiled kernels of
+    :mod:`~guidance_service.planners._sf_kernels` (:func:`_step_reference` is the same step on
+    the numpy functions, which the tests hold the kernels to).
+    """
+    xc, yc = inp.current_waypoint
+    xt, yt = inp.target
+    dt_s = inp.step_dt_s
+    isfinite = math.isfinite
+    if not (isfinite(xc) and isfinite(yc) and isfinite(xt) and isfinite(yt) and isfinite(dt_s)) or dt_s < 0.0:
+        _check_input(inp)  # raises
+    ws = inp.workspace
+    n_r = params.n_r
+    (size_x, size_y), (cells_x, cells_y) = ws.size_m, ws.cells
+    dx, dy = size_x / cells_x, size_y / cells_y  # Workspace.d_x, d_y
+
+    # (5.27): the target is within the ring
+    if max(abs(xc - xt) / dx, abs(yc - yt) / dy) < n_r:  # Workspace.chebyshev_cells
+        return _step_reference(inp, params, variant)
+
+    zc = complex(xc, yc)
+    zt = complex(xt, yt)
+    v_impl = n_r * min(dx, dy) / dt_s if dt_s > 0.0 else math.inf
+    obstacles = inp.obstacles
+    n_obs = len(obstacles)
+    arr = _k.readonly(obstacle_arrays(obstacles)) if n_obs else _NO_OBSTACLES
+
+    # candidate ring around the snapped current waypoint (5.26)
+    north_min = ws.center_m[0] - 0.5 * size_x  # Workspace.nearest_node and node
+    east_min = ws.center_m[1] - 0.5 * size_y
+    ic = min(max(round((xc - north_min) / dx), 0), cells_x)
+    jc = min(max(round((yc - east_min) / dy), 0), cells_y)
+    off = _ring_points(n_r, dx, dy)
+    node_n, node_e = north_min + ic * dx, east_min + jc * dy
+    notes: tuple[str, ...] = ()
+    if ic < n_r or jc < n_r or ic + n_r > cells_x or jc + n_r > cells_y:
+        di, dj = ring_offsets(n_r)
+        ii = di + ic
+        jj = dj + jc
+        ok = (ii >= 0) & (ii <= cells_x) & (jj >= 0) & (jj <= cells_y)
+        notes += (f"{int(ok.size - np.count_nonzero(ok))} candidates outside the workspace",)
+        off = _k.readonly(off[ok])
+        if off.shape[0] == 0:  # a grid smaller than the ring
+            return PlannerStep(inp.current_waypoint, False, math.inf, 0, True, (*notes, "no candidate"))
+    m = off.shape[0]
+    zw_f = np.empty((m, 2))
+    sv_f = np.empty((m, 2))
+    aux = np.zeros((4, m))
+    course = inp.own.course_rad
+    turn_rate = params.turn_rate_rps
+    turn_on = turn_rate > 0.0 or params.turn_weight > 0.0
+    prune = params.prune and n_obs > _PRUNE_MIN
+    lim_m = (n_r * math.hypot(dx, dy) + abs(zc - complex(node_n, node_e))) + params.clearance_m
+    keep = _k.prepare(
+        off, arr, zw_f, sv_f, aux, node_n, node_e, xc, yc, math.cos(course), math.sin(course), v_impl,
+        turn_on, turn_rate, dt_s, prune, params.influence_factor * params.circle_factor, lim_m,
+    )  # fmt: skip
+    sink = params.sink_at(abs(zc - zt))
+    cv, vnotes = _strengths_for(inp, params, variant, keep, sink)
+    notes = vnotes + notes
+
+    dz = zc - zt
+    dw = -sink / dz if dz != 0 else complex(math.inf, 0.0)
+    cost = np.empty(m)
+    admissible = np.empty(m, dtype=bool)
+    dist_t = np.empty(m)
+    cf2, lf2 = _radius_squares(params.circle_factor, params.influence_factor)
+    n_blocked, low_flow = _k.evaluate(
+        arr, keep, cv, zw_f, sv_f, aux, cost, admissible, dist_t, xc, yc, xt, yt, sink, dw.real, dw.imag,
+        cf2, lf2, params.clearance_m, params.dynamic_component, turn_on and params.turn_weight > 0.0,
+        turn_rate > 0.0, dt_s, params.gamma2, params.turn_weight, params.stagnation_speed_frac,
+        params.downstream_only,
+    )  # fmt: skip
+    if n_blocked:
+        notes += (f"{n_blocked} candidates blocked by obstacles",)
+    if variant == Variant.COLREGS and inp.encounters:
+        step_vec = sv_f.view(complex)[:, 0]
+        admissible, snotes = _colregs_rules(inp, params, step_vec, admissible, course)
+        notes += snotes
+    n_adm = int(np.count_nonzero(admissible))
+    if n_adm == 0:
+        return PlannerStep(
+            inp.current_waypoint, False, math.inf, 0, True, (*notes, "no admissible candidate")
+        )
+    if n_adm < m:
+        cost[~admissible] = np.inf
+    k = int(np.argmin(cost))
+    nxt = (float(zw_f[k, 0]), float(zw_f[k, 1]))
+
+    stuck = False
+    if dist_t[k] >= abs(zc - zt) - 1e-9:
+        reversal = False
+        if inp.own.speed_mps > 1e-6:
+            turn = angle_diff(bearing_rad(xc, yc, nxt[0], nxt[1]), course)
+            reversal = abs(turn) > math.radians(params.reverse_angle_deg)
+        stuck = low_flow or reversal
+        if stuck:
+            notes += ("stagnation point" if low_flow else "course reversal",)
+    return PlannerStep(nxt, False, float(cost[k]), n_adm, stuck, notes)
+
+
+#: the obstacle array of a scene without obstacles (read-only, the kernels' type)
+_NO_OBSTACLES = _k.readonly(np.zeros((0, 5)))
+
+
+@lru_cache(maxsize=64)
+def _ring_points(n_r: int, d_x: float, d_y: float) -> np.ndarray:
+    """The ring offsets of :func:`_ring_geometry` as a read-only ``(8 n_r, 2)`` float array."""
+    off = _ring_geometry(n_r, d_x, d_y)[2][:-1]
+    return _k.readonly(np.ascontiguousarray(off.view(float).reshape(-1, 2)))
+
+
+@lru_cache(maxsize=16)
+def _radius_squares(circle_factor: float, influence_factor: float) -> tuple[float, float]:
+    """``(cf^2, (if cf)^2)`` as in :func:`_radius_factors`."""
+    f = _radius_factors(circle_factor, influence_factor)
+    return float(f[0, 0]), float(f[1, 0])
+
+
+def _step_reference(
+    inp: PlannerInput, params: StreamFunctionParams, variant: Variant = Variant.COLREGS
+) -> PlannerStep:
+    """:func:`step` on the numpy functions (the reference of the compiled kernels)."""
     xc, yc = inp.current_waypoint
     xt, yt = inp.target
     dt_s = inp.step_dt_s

@@ -781,3 +781,101 @@ def test_turn_delay_blocks_a_candidate_the_obstacle_reaches_while_own_ship_turns
         s = max(0.0, (t - wait) / run)
         own_p = (8.0 + s * (delayed[0] - 8.0), s * delayed[1])
         assert math.dist(own_p, crosser[0].predicted(t).position) > 0.8
+
+
+# --- the fast paths of the step agree with the reference code they replace ----------------------
+
+
+def _random_near(rng: np.random.Generator, k: int, spread: float = 3.0) -> np.ndarray:
+    """``(5, k)`` near obstacles relative to the node: some still, some inside the node's circle."""
+    near = np.vstack(
+        (
+            rng.normal(0.0, spread, (2, k)),
+            rng.choice([0.0, 0.05, 0.3], (2, k)) * rng.normal(0.0, 1.0, (2, k)),
+            rng.uniform(0.3, 2.5, (1, k)),
+        )
+    )
+    near[:, : k // 5] *= [[0.1], [0.1], [1.0], [1.0], [1.0]]  # a few with the node inside
+    return near
+
+
+@pytest.mark.parametrize("k", [1, 2, 3, 4, 5, 8, 9, 16, 17, 40])
+def test_turning_clearance_equals_the_reference_check(k):
+    from guidance_service.planners import navigation_function as nf
+
+    rng = np.random.default_rng(k)
+    rows = nf._rows(5, 0.2, 0.2, 4)
+    ring = rows.ring
+    tau, dt = 5.0, 5.0
+    for _ in range(20):
+        near = _random_near(rng, k, spread=rng.choice([0.5, 2.0, 5.0]))
+        qq = near[0] * near[0] + near[1] * near[1]
+        cols = nf._distance_columns(near[0], near[1])
+        d0 = ring.feat4 @ cols
+        turn = nf._turn_angles(ring, rng.uniform(-math.pi, math.pi))
+        ref_hit, ref_conf = nf._clearance_delayed(ring, turn / 0.25, d0, near, qq, dt, tau, True, 2.0)
+        p = nf._width(k)
+        d0_rows = np.zeros((rows.index.shape[0], p))
+        d0_rows[:, :k] = d0[rows.index]
+        with np.errstate(divide="ignore", invalid="ignore"):  # as in step (the node's row: 0 / 0)
+            hit, conf = nf._clearance_turning(
+                *nf._row_tiles(rows, tau, p), turn[rows.index] / 0.25, d0_rows, near, qq, dt, 2.0, True
+            )
+        assert np.array_equal(hit[:-1], ref_hit[rows.index][:-1])  # the node's own flag is not used
+        assert np.array_equal(conf, ref_conf[rows.index])
+
+
+def test_near_bound_drops_only_obstacles_that_cannot_count(monkeypatch):
+    from guidance_service.planners import navigation_function as nf
+
+    rng = np.random.default_rng(7)
+    scenes = []
+    for _ in range(40):
+        n = int(rng.integers(1, 60))
+        obs = tuple(
+            Obstacle(f"o{j}", *rng.normal((8.0, 0.0), 4.0), *rng.normal(0.0, 0.3, 2), rng.uniform(0.0, 2.0))
+            for j in range(n)
+        )
+        own = own_at(START, rng.uniform(-math.pi, math.pi))
+        scenes.append(PlannerInput(WS, own, START, TARGET, obs, step_dt_s=5.0))
+    results = [step(inp, NavigationFunctionParams(), v) for inp in scenes for v in Variant]
+    monkeypatch.setattr(nf, "_near", lambda obs, q2, *a: np.arange(q2.shape[0]))  # every obstacle
+    assert results == [step(inp, NavigationFunctionParams(), v) for inp in scenes for v in Variant]
+
+
+def test_logs_in_place_by_runs_equal_the_logs_of_every_row():
+    from guidance_service.planners import navigation_function as nf
+
+    rng = np.random.default_rng(5)
+    for min_step in (0, 2, 4, 5):
+        rows = nf._rows(5, 0.2, 0.2, min_step)
+        d2 = rng.uniform(0.1, 100.0, (rows.ring.dn.shape[0], nf._MANY + 77))
+        want = np.log(d2).sum(axis=1)[rows.index]
+        assert np.array_equal(nf._log_sums(d2.copy(), rows), want)
+
+
+def test_batched_colregs_rules_equal_the_single_rules():
+    from guidance_service.planners import colregs_filter as cf
+
+    rng = np.random.default_rng(11)
+    dn = rng.uniform(-1.5, 1.5, 57)
+    de = rng.uniform(-1.5, 1.5, 57)
+    lines = [tuple(rng.normal(0.0, 3.0, 2)) for _ in range(6)] + [(1.0, 0.0)]
+    rows = cf._starboard_of_lines(lines, dn, de)
+    for line, row in zip(lines, rows, strict=True):
+        assert np.array_equal(row, cf.starboard_of_line(*line, dn, de))
+    assert cf._row_bits(rows) == [cf._bits(r) for r in rows]
+    assert np.array_equal(cf._unbits(cf._bits(rows[0]), 57), rows[0])
+    origin = (0.3, -0.2)
+    bows, states = [], []
+    for _ in range(30):
+        state = (*rng.normal(0.0, 1.5, 2), *rng.normal(0.0, 0.3, 2), 0.5)
+        speed = math.hypot(state[2], state[3])
+        if cf._bow_row(origin[0], origin[1], state, speed, 2.0, bows) >= 0:
+            states.append((state, speed))
+    assert len(states) > 3
+    removed = cf._ahead_of_bow_rows(bows, dn, de, 5.0)
+    for (state, speed), row in zip(states, removed, strict=True):
+        assert np.array_equal(~row, cf._not_ahead_of_bow_state(origin, dn, de, state, speed, 5.0, 2.0))
+    one = cf._ahead_of_bow_rows(bows[:1], dn, de, 5.0)  # the plain-float path
+    assert np.array_equal(one, removed[:1])

@@ -574,13 +574,17 @@ def _rows(n_r: int, d_x: float, d_y: float, min_step_cells: int) -> _Rows:
     return rows
 
 
+#: from this many obstacles on, the step's logs are taken in place in the matrix product
+_MANY = 128
+
+
 def _log_sums(d2: np.ndarray, rows: _Rows) -> np.ndarray:
     """``sum_i log d2[r, i]`` for the ring rows ``r`` of ``rows.index``, the log taken in place on
     ``d2`` (ring rows x points; the squared distances are not needed any more). With few points
     every ring row is taken (one call); with many only the runs of rows evaluated, and no second
     (rows x points) array: a large temporary leaves the next step's matrix product writing to
     memory out of cache, which costs more than the logs saved."""
-    if d2.shape[1] < 128 or len(rows.runs) == 1:
+    if d2.shape[1] < _MANY or len(rows.runs) == 1:
         return np.log(d2, out=d2).sum(axis=1)[rows.index]
     sums = np.empty(d2.shape[0])
     for a, b in rows.runs:
@@ -627,48 +631,51 @@ def _tiles(on: np.ndarray, oe: np.ndarray, run: np.ndarray, p: int) -> tuple[np.
     return out[0:2], out[2:4]
 
 
-def _obstacle_table(near: np.ndarray, dt: float, conflict_m: float | None, p: int) -> np.ndarray:
+#: a column of :func:`_obstacle_table` past the obstacles
+_PAD_COLUMN = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -math.inf, -math.inf, 0.0, 0.0)
+
+
+def _obstacle_table(
+    near: np.ndarray, qq: np.ndarray, dt: float, conflict_m: float | None, p: int
+) -> tuple[np.ndarray, bool]:
     """``(10, p)`` per near obstacle (``near``: north, east relative to the node, v_north,
-    v_east, keep-out radius): q (2), v (2), v dt (2), ``max(t_cpa, 0)`` twice, ``r^2`` and the
-    conflict threshold ``R^2``; ``t_cpa = -(q.v) / |v|^2`` (0 without motion) is when the
-    obstacle passes closest to the node. The columns past the obstacles: a point at the node with
-    thresholds -inf (never blocks, never conflicts)."""
+    v_east, keep-out radius; ``qq`` its squared distance to the node): q (2), v (2), v dt (2),
+    ``r^2``, the conflict threshold ``R^2`` and ``max(t_cpa, 0)`` twice, ``t_cpa = -(q.v) /
+    |v|^2`` (0 without motion) being when the obstacle passes closest to the node. The columns
+    past the obstacles: a point at the node with thresholds -inf (never blocks, never conflicts).
+
+    Also whether every obstacle's track passes the node clearly outside its keep-out radius
+    (``|q + v max(t_cpa, 0)|^2 > r^2`` with a margin of 1e-6 relative + 1e-9 ``|q|^2``, far above
+    the rounding): then no turn delay can bring one within it (the closest approach over any
+    ``[0, t1]`` is at least that), and the turn check of :func:`_clearance_turning` is skipped."""
     k = near.shape[1]
     cr2 = conflict_m * conflict_m if conflict_m is not None else -math.inf
-    pad = [0.0] * (p - k)
-    ninf = [-math.inf] * (p - k)
     if k <= _FEW_NEAR:
-        qn, qe, vn, ve, r = near.tolist()
-        tcp = [
-            max(-(a * c + b * d) / vv, 0.0) if (vv := c * c + d * d) > 0.0 else 0.0
-            for a, b, c, d in zip(qn, qe, vn, ve, strict=True)
-        ]
-        return np.array(
-            [
-                qn + pad,
-                qe + pad,
-                vn + pad,
-                ve + pad,
-                [c * dt for c in vn] + pad,
-                [d * dt for d in ve] + pad,
-                tcp + pad,
-                tcp + pad,
-                [x * x for x in r] + ninf,
-                [cr2] * k + ninf,
-            ]
-        )
+        columns = []
+        clear = True
+        for a, b, c, d, w, z in zip(*near.tolist(), qq.tolist(), strict=True):
+            vv = c * c + d * d
+            t = max(-(a * c + b * d) / vv, 0.0) if vv > 0.0 else 0.0
+            w2 = w * w
+            if clear and (a + c * t) ** 2 + (b + d * t) ** 2 <= w2 * (1.0 + 1e-6) + 1e-9 * z:
+                clear = False
+            columns.append((a, b, c, d, c * dt, d * dt, w2, cr2, t, t))
+        columns += [_PAD_COLUMN] * (p - k)
+        return np.array(columns).T, clear
     qn, qe, vn, ve, r = near
     vv = vn * vn + ve * ve
     t_cpa = np.where(vv > 0.0, -(qn * vn + qe * ve) / np.where(vv > 0.0, vv, 1.0), 0.0)
     tab = np.empty((10, p))
-    tab[:, k:] = np.array([0.0] * 8 + [-math.inf] * 2)[:, None]
+    tab[:, k:] = np.array(_PAD_COLUMN)[:, None]
     tab[0:4, :k] = near[0:4]
     np.multiply(near[2:4], dt, out=tab[4:6, :k])
-    np.maximum(t_cpa, 0.0, out=tab[6, :k])
-    tab[7, :k] = tab[6, :k]
-    np.multiply(r, r, out=tab[8, :k])
-    tab[9, :k] = cr2
-    return tab
+    np.multiply(r, r, out=tab[6, :k])
+    tab[7, :k] = cr2
+    tcp = np.maximum(t_cpa, 0.0, out=tab[8, :k])
+    tab[9, :k] = tcp
+    closest = (qn + vn * tcp) ** 2 + (qe + ve * tcp) ** 2
+    clear = bool((closest > tab[6, :k] * (1.0 + 1e-6) + 1e-9 * qq).all())
+    return tab, clear
 
 
 def _clearance_turning(
@@ -698,10 +705,12 @@ def _clearance_turning(
     k = near.shape[1]
     p = d0.shape[1]
     f = m * p
-    tab = np.empty((10, m, p))
-    tab[...] = _obstacle_table(near, dt, conflict_m, p)[:, None, :]
-    tab = tab.reshape(10, f)
-    q2, v2, vdt2, tcp2, r2, cr2 = tab[0:2], tab[2:4], tab[4:6], tab[6:8], tab[8], tab[9]
+    per_obstacle, clear = _obstacle_table(near, qq, dt, conflict_m, p)
+    c = 8 if clear else 10  # without the turn check no max(t_cpa, 0)
+    tab = np.empty((c, m, p))
+    tab[...] = per_obstacle[:c, None, :]
+    tab = tab.reshape(c, f)
+    q2, v2, vdt2, r2, cr2 = tab[0:2], tab[2:4], tab[4:6], tab[6], tab[7]
     dl2 = np.empty((2, m, p))
     dl2[...] = delay_s[:, None]
     dl2 = dl2.reshape(2, f)
@@ -715,17 +724,12 @@ def _clearance_turning(
     pos += q2  # qn + vn dl
     disp = v2 * run2
     np.subtract(o2, disp, out=disp)  # on - vn run
-    # closest approach to the node during the turn: t1 = min(max(t_cpa, 0), dl)
-    y = np.minimum(tcp2, dl2)
-    y *= v2
-    y += q2
-    y *= y
-    m1 = y[0] + y[1]
     sq = disp * disp
     e2 = sq[0] + sq[1]
     np.multiply(pos, disp, out=sq)
     num = sq[0] + sq[1]
-    if e2[: f - p if node_last else f].all():  # the node's row has e2 = 0; its s is not used
+    exact = f - p if node_last else f  # the node's row has e2 = 0; its s is not used
+    if np.count_nonzero(e2[:exact]) == exact:
         s = num / e2
     else:  # no displacement over the run: s = 0
         s = np.divide(num, e2, out=np.zeros(f), where=e2 > 0.0)
@@ -734,7 +738,13 @@ def _clearance_turning(
     np.multiply(disp, s, out=sq)
     np.subtract(pos, sq, out=sq)
     sq *= sq
-    m2 = np.minimum(m1, sq[0] + sq[1])
+    m2 = sq[0] + sq[1]
+    if not clear:  # closest approach to the node during the turn: t1 = min(max(t_cpa, 0), dl)
+        y = np.minimum(tab[8:10], dl2)
+        y *= v2
+        y += q2
+        y *= y
+        np.minimum(y[0] + y[1], m2, out=m2)
     inside = qq <= near[4] * near[4]
     if np.count_nonzero(inside):  # only the arrival point for an obstacle the node is inside
         pos -= disp
@@ -935,13 +945,13 @@ def _step(
         near_obs[4] += params.clearance_m
     turn = _turn_angles(rows, course) if (delayed or params.turn_weight > 0.0) else None
     if turning and k:  # near obstacles padded to _width(k) columns with a finite one (the target)
-        near_pad = np.append(near, np.full(_width(k) - k, n_obs))
+        near_pad = near.tolist() + [n_obs] * (_width(k) - k)
 
     if max(abs(tn) / dx, abs(te) / dy) <= n_r + 1e-9:  # the target within range: take it if clear
         t_ring = _single_ring(tn, te)
         t_d0 = t_ring.feat4 @ cols[:, near]
         if turning and k:
-            t_pad = np.zeros((1, near_pad.shape[0]))
+            t_pad = np.zeros((1, len(near_pad)))
             t_pad[:, :k] = t_d0
             t_delay = _turn_angles(t_ring, course) / params.turn_rate_rps
             t_o2, t_run2 = _tiles(t_ring.dn, t_ring.de, tau * t_ring.feat[:, 6], t_pad.shape[1])
@@ -960,7 +970,7 @@ def _step(
         conflict_m = params.conflict_range_m if variant is Variant.COLREGS else None
         if turning and turn is not None:  # a turn of |a| before the leg takes |a| / turn_rate
             blocked, conflict = _clearance_turning(
-                *_row_tiles(rows, tau, near_pad.shape[0]), turn / params.turn_rate_rps,
+                *_row_tiles(rows, tau, len(near_pad)), turn / params.turn_rate_rps,
                 sq[rows.index[:, None], near_pad], near_obs, q2[near], dt, conflict_m, True,
             )  # fmt: skip
         else:  # the other settings: the reference checks over the whole ring, then the rows
@@ -982,12 +992,23 @@ def _step(
     free[m] = False
 
     # (5.1) at the current time for every row (rows inside obstacles are not free)
-    g = sq[rows.index, n_obs]
+    if n_obs < _MANY:  # the rows evaluated as one array (m + 1, n_obs + 2)
+        sq = sq.take(rows.index, axis=0)
+        g = sq[:, n_obs]
+        b0 = sq[:, n_obs + 1]
+    else:  # in place in the product (see _log_sums)
+        g = sq[rows.index, n_obs]
+        b0 = sq[rows.index, n_obs + 1]
     lg = np.log(g)
-    r0 = boundary_radius_m(ws, params)
-    lb0 = np.log(np.maximum(r0 * r0 - sq[rows.index, n_obs + 1], 0.0)) if r0 is not None else 0.0
+    if params.boundary == "circumscribed":  # boundary_radius_m, inline
+        r0 = 0.5 * math.hypot(size[0], size[1]) + math.hypot(dx, dy)
+    else:
+        r0 = boundary_radius_m(ws, params)
+    lb0 = np.log(np.maximum(r0 * r0 - b0, 0.0)) if r0 is not None else 0.0
     klg = params.kappa * lg
-    lu_cur = np.logaddexp(0.0, _log_sums(sq[:, :n_obs], rows) + (lb0 - klg)) / -params.kappa
+    d2 = sq[:, :n_obs]
+    sums = np.log(d2, out=d2).sum(axis=1) if n_obs < _MANY else _log_sums(d2, rows)
+    lu_cur = np.logaddexp(0.0, sums + (lb0 - klg)) / -params.kappa
     if pc_inside:
         lu_cur[m] = 0.0
     f = np.exp(lu_cur) + params.gamma1 * np.sqrt(g)
@@ -1031,7 +1052,9 @@ def _step(
 def _turn_angles(ring: _Ring, course_rad: float) -> np.ndarray:
     """``|turn|`` (rad, in [0, pi]) from ``course_rad`` to each ring offset; 0 for the current node."""
     cos_t = (math.cos(course_rad) * ring.dn + math.sin(course_rad) * ring.de) / ring.safe_len
-    out = np.arccos(np.minimum(np.maximum(cos_t, -1.0), 1.0))  # = clip (cos_t is finite)
+    np.maximum(cos_t, -1.0, out=cos_t)  # clip (cos_t is finite)
+    np.minimum(cos_t, 1.0, out=cos_t)
+    out = np.arccos(cos_t, out=cos_t)
     out[ring.origin] = 0.0
     return out
 

@@ -667,7 +667,7 @@ def readonly(a: np.ndarray) -> np.ndarray:
 
 def warm_up() -> None:
     """Compile (or load from the on-disk cache) every kernel with the production types."""
-    off = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0]])
+    off = readonly(np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0]]))
     arr = readonly(np.array([[0.5, 0.5, 0.1, 0.0, 0.2], [3.0, -2.0, 0.0, 0.1, 0.3]]))
     m = off.shape[0]
     zw = np.empty((m, 2))

@@ -837,11 +837,13 @@ def step(inp: PlannerInput, params: StreamFunctionParams, variant: Variant = Var
     course = inp.own.course_rad
     turn_rate = params.turn_rate_rps
     turn_on = turn_rate > 0.0 or params.turn_weight > 0.0
-    prune = params.prune and n_obs > _PRUNE_MIN
+    prune = bool(params.prune) and n_obs > _PRUNE_MIN
     lim_m = (n_r * math.hypot(dx, dy) + abs(zc - complex(node_n, node_e))) + params.clearance_m
+    xc, yc, xt, yt, dt_s = float(xc), float(yc), float(xt), float(yt), float(dt_s)  # one kernel signature
     keep = _k.prepare(
-        off, arr, zw_f, sv_f, aux, node_n, node_e, xc, yc, math.cos(course), math.sin(course), v_impl,
-        turn_on, turn_rate, dt_s, prune, params.influence_factor * params.circle_factor, lim_m,
+        off, arr, zw_f, sv_f, aux, float(node_n), float(node_e), xc, yc, math.cos(course),
+        math.sin(course), float(v_impl), turn_on, float(turn_rate), dt_s, prune,
+        float(params.influence_factor * params.circle_factor), float(lim_m),
     )  # fmt: skip
     sink = params.sink_at(abs(zc - zt))
     cv, vnotes = _strengths_for(inp, params, variant, keep, sink)
@@ -854,10 +856,10 @@ def step(inp: PlannerInput, params: StreamFunctionParams, variant: Variant = Var
     dist_t = np.empty(m)
     cf2, lf2 = _radius_squares(params.circle_factor, params.influence_factor)
     n_blocked, low_flow = _k.evaluate(
-        arr, keep, cv, zw_f, sv_f, aux, cost, admissible, dist_t, xc, yc, xt, yt, sink, dw.real, dw.imag,
-        cf2, lf2, params.clearance_m, params.dynamic_component, turn_on and params.turn_weight > 0.0,
-        turn_rate > 0.0, dt_s, params.gamma2, params.turn_weight, params.stagnation_speed_frac,
-        params.downstream_only,
+        arr, keep, cv, zw_f, sv_f, aux, cost, admissible, dist_t, xc, yc, xt, yt, float(sink), dw.real,
+        dw.imag, cf2, lf2, float(params.clearance_m), bool(params.dynamic_component),
+        turn_on and params.turn_weight > 0.0, turn_rate > 0.0, dt_s, float(params.gamma2),
+        float(params.turn_weight), float(params.stagnation_speed_frac), bool(params.downstream_only),
     )  # fmt: skip
     if n_blocked:
         notes += (f"{n_blocked} candidates blocked by obstacles",)

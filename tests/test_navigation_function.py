@@ -861,7 +861,9 @@ def test_batched_colregs_rules_equal_the_single_rules():
     dn = rng.uniform(-1.5, 1.5, 57)
     de = rng.uniform(-1.5, 1.5, 57)
     lines = [tuple(rng.normal(0.0, 3.0, 2)) for _ in range(6)] + [(1.0, 0.0)]
-    rows = cf._starboard_of_lines(lines, dn, de)
+    columns = [[a for a, _ in lines], [b for _, b in lines], [1e-9 * math.hypot(*x) for x in lines]]
+    rows = cf._starboard_rows(columns, dn, de)
+    assert np.array_equal(cf._starboard_rows([c[:1] for c in columns], dn, de), rows[:1])
     for line, row in zip(lines, rows, strict=True):
         assert np.array_equal(row, cf.starboard_of_line(*line, dn, de))
     assert cf._row_bits(rows) == [cf._bits(r) for r in rows]

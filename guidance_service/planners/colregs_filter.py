@@ -68,6 +68,15 @@ from guidance_service.world import Obstacle, OwnShip
 from guidance_service.world.obstacles import ObstacleState, state_of
 
 _EPS = 1e-9
+_SIT_NONE = Situation.NONE
+_ROLE_NONE = Role.NONE
+_HEAD_ON = Situation.HEAD_ON
+_CROSSING = Situation.CROSSING
+_OVERTAKING = Situation.OVERTAKING
+_OVERTAKEN = Situation.OVERTAKEN
+_GIVE_WAY = Role.GIVE_WAY
+_STAND_ON = Role.STAND_ON
+_NOTE, _LOS, _MASK, _PORT, _CONE = range(5)
 
 
 @dataclass(frozen=True, slots=True)
@@ -227,12 +236,6 @@ def _must_act(enc: Encounter, params: ColregsFilterParams) -> bool:
     return enc.cpa_m < params.safety_cpa_m and 0.0 <= enc.tcpa_s <= params.stand_on_act_tcpa_s
 
 
-def _is_stand_on(enc: Encounter) -> bool:
-    return enc.situation is Situation.OVERTAKEN or (
-        enc.situation is Situation.CROSSING and enc.role is Role.STAND_ON
-    )
-
-
 def gives_way(enc: Encounter) -> bool:
     """Own ship keeps out of the way in this encounter: head-on (Rule 14), crossing give-way
     (Rule 15) or overtaking (Rule 13)."""
@@ -261,11 +264,6 @@ def acted_on_positions(
             chosen.append(e)
             positions.append(k)
     return chosen, positions
-
-
-def _urgency(enc: Encounter) -> tuple[int, float, float]:
-    tcpa = enc.tcpa_s if enc.tcpa_s >= 0.0 else math.inf
-    return (1 if _is_stand_on(enc) else 0, tcpa, enc.distance_m)
 
 
 def colregs_filter(
@@ -319,17 +317,6 @@ def colregs_filter_states(
     return FilterResult(_unbits(allowed, n).reshape(dn.shape), tuple(notes))
 
 
-_SIT_NONE = Situation.NONE
-_ROLE_NONE = Role.NONE
-_HEAD_ON = Situation.HEAD_ON
-_CROSSING = Situation.CROSSING
-_OVERTAKING = Situation.OVERTAKING
-_OVERTAKEN = Situation.OVERTAKEN
-_GIVE_WAY = Role.GIVE_WAY
-_STAND_ON = Role.STAND_ON
-_NOTE, _LOS, _MASK, _PORT, _CONE = range(5)
-
-
 def _bits(mask: np.ndarray) -> int:
     """A 1-D boolean mask as a Python int, element ``i`` at bit ``i``."""
     return int.from_bytes(np.packbits(mask, bitorder="little").tobytes(), "little")
@@ -373,7 +360,8 @@ def colregs_filter_bits(
         return allowed, notes
     cos_c, sin_c = math.cos(course), math.sin(course)
     min_speed = max(params.min_course_speed_mps, _EPS)
-    # urgency (_urgency) without the function calls; sorted() compares only the keys and is stable
+    # most urgent first: give-way/head-on before stand-on, then by TCPA (past: last), then by
+    # distance; sorted() compares only the keys and is stable
     keys = []
     for e in active:
         sit = e.situation
@@ -383,7 +371,8 @@ def colregs_filter_bits(
     giving_way: list[str] | None = None  # built when a stand-on encounter needs it
     # pass 1 (plain floats): the rules in the order they apply, notes in between
     plan: list[tuple[str, str, int, int]] = []  # (obstacle id, rule name or note, kind, row)
-    lines: list[tuple[float, float]] = []
+    lines: list[list[float]] = [[], [], []]  # line of sight north, east, threshold 1e-9 |line|
+    ln, le, lt = lines
     bows: list[tuple[float, float, float, float, float, float, float]] = []
     o_n0, o_e0 = origin[0], origin[1]
     for i in sorted(range(len(keys)), key=keys.__getitem__):
@@ -396,17 +385,22 @@ def colregs_filter_bits(
         o_n, o_e, o_vn, o_ve = other[0], other[1], other[2], other[3]
         pn = o_n + o_vn * horizon_s
         pe = o_e + o_ve * horizon_s
-        los = (pn - o_n0, pe - o_e0)
-        forward = los[0] * cos_c + los[1] * sin_c > 0.0  # forward of own beam
+        los_n = pn - o_n0
+        los_e = pe - o_e0
+        forward = los_n * cos_c + los_e * sin_c > 0.0  # forward of own beam
         sit = enc.situation
         if sit is _HEAD_ON:
             if forward:
-                plan.append((oid, "Rule 14 starboard of line of sight", _LOS, len(lines)))
-                lines.append(los)
+                plan.append((oid, "Rule 14 starboard of line of sight", _LOS, len(ln)))
+                ln.append(los_n)
+                le.append(los_e)
+                lt.append(_EPS * math.hypot(los_n, los_e))
         elif sit is _CROSSING and enc.role is _GIVE_WAY:
             if forward:
-                plan.append((oid, "Rule 15 starboard of line of sight", _LOS, len(lines)))
-                lines.append(los)
+                plan.append((oid, "Rule 15 starboard of line of sight", _LOS, len(ln)))
+                ln.append(los_n)
+                le.append(los_e)
+                lt.append(_EPS * math.hypot(los_n, los_e))
             speed = math.hypot(o_vn, o_ve)  # Obstacle.speed_mps
             if speed >= min_speed:
                 row = _bow_row(o_n0, o_e0, other, speed, reach_m, bows)
@@ -417,9 +411,11 @@ def colregs_filter_bits(
                 row = _bow_row(o_n0, o_e0, other, speed, reach_m, bows)
                 plan.append((oid, "Rule 13 not ahead of bow", _MASK, row))
             if forward and params.overtaking_side == "starboard":
-                plan.append((oid, "Rule 13 starboard of line of sight", _LOS, len(lines)))
-                lines.append(los)
-        elif sit is _OVERTAKEN or (sit is _CROSSING and enc.role is _STAND_ON):  # _is_stand_on
+                plan.append((oid, "Rule 13 starboard of line of sight", _LOS, len(ln)))
+                ln.append(los_n)
+                le.append(los_e)
+                lt.append(_EPS * math.hypot(los_n, los_e))
+        elif sit is _OVERTAKEN or (sit is _CROSSING and enc.role is _STAND_ON):  # stand-on
             if _must_act(enc, params):
                 plan.append((oid, f"{oid}: Rule 17(b) stand-on acts (cpa {enc.cpa_m:.2f} m)", _NOTE, 0))
                 if enc.relative_bearing_rad < 0.0:  # port side, also within the bow sector
@@ -443,7 +439,7 @@ def colregs_filter_bits(
             else:
                 plan.append((oid, "Rule 17(a) keep course", _CONE, 0))
     # the rule masks as bitsets, each family in one array operation
-    sight = _row_bits(_starboard_of_lines(lines, dn, de)) if lines else []
+    sight = _row_bits(_starboard_rows(lines, dn, de)) if ln else []
     full = (1 << dn.shape[0]) - 1
     bow = [full ^ b for b in _row_bits(_ahead_of_bow_rows(bows, dn, de, horizon_s))] if bows else []
     port: int | None = None
@@ -522,17 +518,13 @@ def _ahead_of_bow_rows(
     return (crosses & (along > 0.0)).reshape(len(bows), dn.shape[0])
 
 
-def _starboard_of_lines(lines: Sequence[tuple[float, float]], dn: np.ndarray, de: np.ndarray) -> np.ndarray:
-    """:func:`starboard_of_line` for several lines at once, one row per line (the same values)."""
-    if len(lines) == 1:
-        a, b = lines[0]
-        return (a * de - b * dn > _EPS * math.hypot(a, b))[None, :]
-    ln, le, thr = np.array([(a, b, _EPS * math.hypot(a, b)) for a, b in lines]).T[:, :, None]
-    return ln * de - le * dn > thr
-
-
-def _urgency_of_pair(pair: tuple[Encounter, object]) -> tuple[int, float, float]:
-    return _urgency(pair[0])
+def _starboard_rows(lines: list[list[float]], dn: np.ndarray, de: np.ndarray) -> np.ndarray:
+    """:func:`starboard_of_line` for several lines at once, one row per line (the same values);
+    the lines as three lists: north, east and the threshold ``1e-9 |line|`` (``math.hypot``)."""
+    if len(lines[0]) == 1:
+        return (lines[0][0] * de - lines[1][0] * dn > lines[2][0])[None, :]
+    a, b, thr = np.array(lines)[:, :, None]
+    return a * de - b * dn > thr
 
 
 def _narrow(

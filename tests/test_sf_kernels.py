@@ -221,3 +221,25 @@ def test_warm_up_compiles_one_signature():
     assert len(k.prepare.signatures) == 1
     assert len(k.evaluate.signatures) == 1
 
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**31), n=st.sampled_from([1, 5, 20]))
+def test_strengths_through_encounter_index_equal_by_id(seed, n):
+    rng = np.random.default_rng(seed)
+    obs = ObstacleArrays.predicted_from(_obstacles(rng, n, 9.0, False), 0.0)
+    kinds = [
+        (Situation.HEAD_ON, Role.GIVE_WAY),
+        (Situation.CROSSING, Role.STAND_ON),
+        (Situation.NONE, Role.NONE),
+    ]
+    picked = sorted(rng.choice(n, size=max(1, n // 2), replace=False).tolist())
+    encs = tuple(
+        _encounter(obs.ids[i], *kinds[j % 3], float(rng.uniform(0.0, 3.0)), float(rng.uniform(-3, 3)))
+        for j, i in enumerate(picked)
+    )
+    own = OwnShip(2.0, 0.0, math.pi, -0.2, 0.0)
+    keep = np.arange(0, n, 2, dtype=np.int64)
+    with_index = PlannerInput(WS, own, (2.0, 0.0), (-8.0, 0.5), obs, encs, 0.0, 5.0, tuple(picked))
+    by_id = dataclasses.replace(with_index, encounter_index=())
+    got, want = (sf._strengths_for(i, P, Variant.COLREGS, keep, 1.3) for i in (with_index, by_id))
+    assert np.array_equal(got[0], want[0]) and got[1] == want[1]

@@ -122,6 +122,17 @@ no admissible candidate the planner holds the current waypoint (``cost = inf``) 
 ``stuck``; the caller applies its fallback.
 
 ``Variant.ORIGINAL`` is the thesis' baseline: no vortex terms (all ``C_vi = 0``).
+
+Implementation
+--------------
+:func:`step` runs the candidate x obstacle math (ring, pruning, field constants, stream
+differences, blocked test, cost, flow at ``p_c``, downstream filter) in the numba kernels of
+:mod:`~guidance_service.planners._sf_kernels`: as ~130 small numpy calls it cost ~0.5-1.5 us of
+call overhead each. The vortex choice, the COLREGs rules, the notes and the tie-breaking stay in
+Python. The numpy functions here (:func:`build_field`, :func:`obstacle_stream`, ``_terms``,
+``_blocked``, ``_flow``, ``_reach_keep``, :func:`_step_reference`) are the reference the kernels
+are tested against (``tests/test_sf_kernels.py``); a daemon calls
+:func:`~guidance_service.planners._sf_kernels.warm_up` at start-up to compile them.
 """
 
 from __future__ import annotations
@@ -140,7 +151,7 @@ from guidance_service.params.schema import ParamError, field_spec
 from guidance_service.planners import _sf_kernels as _k
 from guidance_service.planners.base import PlannerInput, PlannerStep, Variant, encounter_states
 from guidance_service.planners.colregs_filter import acted_on, no_port_turn, within_course
-from guidance_service.planners.vortex import _strength_pairs, stand_on_acts_radius, vortex_strengths
+from guidance_service.planners.vortex import _choice, _strength_pairs, stand_on_acts_radius, vortex_strengths
 from guidance_service.world import Obstacle, OwnShip, Workspace
 from guidance_service.world.obstacles import ObstacleArrays, ObstacleState, obstacle_values
 
@@ -588,6 +599,26 @@ def _strengths_for(
         return np.zeros(keep.size), ()
     idx = keep.tolist()
     obstacles = inp.obstacles
+    encounters = inp.encounters
+    index = inp.encounter_index
+    if not params.vortex and len(index) == len(encounters) and isinstance(obstacles, ObstacleArrays):
+        # through encounter_index (ids are unique in valid input, so this is the by-id look-up of
+        # _strength_pairs): only obstacles with an encounter with a role or risk can have C_vi != 0
+        pos = {o: j for j, o in enumerate(idx)}
+        last = {o: e for e, o in zip(encounters, index, strict=True) if o in pos}  # the last one wins
+        none_role = Role.NONE
+        chosen = sorted(o for o, e in last.items() if e.risk or e.role is not none_role)
+        cv = np.zeros(keep.size)
+        if not chosen:
+            return cv, ()
+        own, target, ids = inp.own, inp.target, obstacles.ids
+        notes_l = []
+        for o, state in zip(chosen, obstacles.states(chosen), strict=True):
+            c, why = _choice(own, state, last[o], params, target, sink)
+            cv[pos[o]] = c
+            if c != 0.0:
+                notes_l.append(f"vortex {ids[o]}={c:+.3f} ({why})")
+        return cv, tuple(notes_l)
     choices = _strength_pairs(inp.own, obstacles, inp.encounters, params, inp.target, sink, idx)
     cv = np.array([c for c, _ in choices], dtype=float)
     ids = obstacles.ids if isinstance(obstacles, ObstacleArrays) else None

@@ -86,6 +86,11 @@ Only the candidates are evaluated (cost ~ candidates x obstacles, independent of
 are ``|o|^2 - 2 o.q + |q|^2`` for candidate offsets ``o`` and points ``q`` relative to ``p_c``:
 one matrix product with cached offset features (rounding ~1e-16 |q|^2), while
 :func:`potential`, :func:`log_potential` and :func:`potential_grid` use the plain differences.
+After that product only the rows a step can choose (Chebyshev distance ``>= min_step_cells``,
+in row-major order) and the current node are evaluated further, and the obstacle checks of step
+2 only see the obstacles that can come within their keep-out radius or R of own ship during the
+step (a per-obstacle distance bound from the node; the others cannot change a check). Neither
+changes a result: the other rows are never allowed and the other obstacles never block.
 """
 
 from __future__ import annotations

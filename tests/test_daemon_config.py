@@ -205,3 +205,10 @@ def test_the_systemd_unit_runs_the_daemon_with_a_config_and_stops_it_with_sigter
     text = (ROOT / "deploy" / "guidance-service.service").read_text(encoding="utf-8")
     assert "ExecStart=/opt/seaguide/.venv/bin/guidance-service --config " in text
     assert "KillSignal=SIGTERM" in text and "RestartPreventExitStatus=2" in text
+
+
+def test_the_systemd_unit_gives_numba_a_writable_cache_under_a_read_only_install():
+    text = (ROOT / "deploy" / "guidance-service.service").read_text(encoding="utf-8")
+    assert "ProtectSystem=strict" in text
+    assert "CacheDirectory=seaguide" in text
+    assert "Environment=NUMBA_CACHE_DIR=/var/cache/seaguide/numba" in text

@@ -45,6 +45,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     except ParamError as exc:
         parser.error(f"scenario: {exc}")
     methods = ("nf", "sf", "nf-original", "sf-original") if args.method == ALL else (args.method,)
+    from guidance_service import planners
+
+    planners.warm_up()  # compile the kernels now, not inside the first timed planner step
     runs = []
     ok = True
     for sc in scenarios:

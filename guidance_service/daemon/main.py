@@ -44,6 +44,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any, TextIO
 
+from guidance_service import planners
 from guidance_service.links.cli_common import (
     OneLineArgumentParser,
     add_link_flags,
@@ -304,6 +305,9 @@ class Daemon:
 
         cfg = self.cfg
         self._config_json = json.dumps(to_mapping(cfg), sort_keys=True, separators=(",", ":"), default=str)
+        t0 = time.perf_counter()
+        planners.warm_up()  # compile or load the planner kernels before any link is open
+        self.log.emit("planners_ready", duration_s=round(time.perf_counter() - t0, 3))
         try:
             self.link = VesselLink(cfg)
         except (OSError, ValueError) as exc:

@@ -476,23 +476,27 @@ def evaluate(
             if not (rr >= _TINY) and rr == rr:
                 rr = _TINY
             r2[j, i] = rr
+            if rr > l2[i] and j < m:  # c_i = 0: the term is 0 (nothing else needs e here)
+                terms[i] = 0.0
+                continue
             scl = 1.0 / (rr + 0.0 * 0.0)
             en = (dn + de * 0.0) * scl
             ei = (de - dn * 0.0) * scl
             if j == m:
                 inv_n[i] = en
                 inv_e[i] = -ei
+            if rr > l2[i]:
+                terms[i] = 0.0
+                continue
             rn, ri = _cmul(qn[i], qi[i], en, ei)
             rn += 1.0
             ri += 0.0
             t = math.atan2(ri, rn) * sink
             if moving:
                 t += _cmul(pcn[i], pci[i], en, ei)[1]
-            if vortex:
+            if vortex and cv[i] != 0.0:  # C_vi = 0 adds only a signed zero (the cost is |.|)
                 t += cv[i] * math.log(rr)
                 t -= cvl[i]
-            if rr > l2[i]:
-                t = 0.0
             terms[i] = t
         psi[j] = _pairwise(terms, kk)
     # sink difference, cost (_sink_difference, step)

@@ -151,7 +151,7 @@ from guidance_service.params.schema import ParamError, field_spec
 from guidance_service.planners import _sf_kernels as _k
 from guidance_service.planners.base import PlannerInput, PlannerStep, Variant, encounter_states
 from guidance_service.planners.colregs_filter import acted_on, no_port_turn, within_course
-from guidance_service.planners.vortex import _choice, _strength_pairs, stand_on_acts_radius, vortex_strengths
+from guidance_service.planners.vortex import _choice_list, _strength_pairs, vortex_strengths
 from guidance_service.world import Obstacle, OwnShip, Workspace
 from guidance_service.world.obstacles import ObstacleArrays, ObstacleState, obstacle_values
 
@@ -592,6 +592,112 @@ def _blocked(
     return hit.any(axis=1)
 
 
+class _Selection(NamedTuple):
+    """The encounters of one step that can act (a role or a risk), in order, through
+    ``encounter_index``: ``encounters``, their obstacles' positions ``index``, ``states`` and
+    ``speeds`` (``hypot(v_north, v_east)``), ``last`` = ``{position: the last encounter of that
+    obstacle}`` over *all* encounters (the by-id look-up of :func:`_strengths_for`)."""
+
+    encounters: list[Encounter]
+    index: list[int]
+    states: list[ObstacleState]
+    speeds: list[float]
+    last: dict[int, Encounter]
+
+
+def _selection(
+    encounters: Sequence[Encounter], index: Sequence[int], obstacles: ObstacleArrays
+) -> _Selection | None:
+    """The one pass over the encounters that both the vortex choice and the COLREGs rules use
+    (None without a parallel ``encounter_index``)."""
+    if len(index) != len(encounters):
+        return None
+    none_role = Role.NONE
+    chosen: list[Encounter] = []
+    ks: list[int] = []
+    for e, k in zip(encounters, index, strict=True):
+        if e.role is not none_role or e.risk:
+            chosen.append(e)
+            ks.append(k)
+    if not chosen:
+        return _Selection(chosen, ks, [], [], {})
+    states = obstacles.values[ks].tolist()
+    hypot = math.hypot
+    speeds = [hypot(st[2], st[3]) for st in states]
+    return _Selection(chosen, ks, states, speeds, dict(zip(index, encounters, strict=True)))
+
+
+def _selected_strengths(
+    sel: _Selection,
+    inp: PlannerInput,
+    params: StreamFunctionParams,
+    keep: np.ndarray,
+    sink: float,
+    course: float,
+) -> tuple[np.ndarray, tuple[str, ...]]:
+    """:func:`_strengths_for` (no overrides, ``encounter_index`` given) from the selection: the
+    kept obstacles whose last encounter acts, in obstacle order, chosen by
+    :func:`~guidance_service.planners.vortex._choice_list`; a note per non-zero strength."""
+    n_keep = keep.shape[0]
+    cv = np.zeros(n_keep)
+    if not n_keep or not sel.encounters:
+        return cv, ()
+    last = sel.last
+    if n_keep == len(inp.obstacles):
+        items = [
+            (k, k, e, st, sp)
+            for e, k, st, sp in zip(sel.encounters, sel.index, sel.states, sel.speeds, strict=True)
+            if last[k] is e
+        ]
+    else:
+        pos = dict(zip(keep.tolist(), range(n_keep), strict=True))
+        items = [
+            (k, pos[k], e, st, sp)
+            for e, k, st, sp in zip(sel.encounters, sel.index, sel.states, sel.speeds, strict=True)
+            if k in pos and last[k] is e
+        ]
+    if not items:
+        return cv, ()
+    if len(items) > 1:
+        items.sort(key=_first)
+        if len({it[0] for it in items}) < len(items):  # one encounter object listed twice
+            items = [it for j, it in enumerate(items) if not j or it[0] != items[j - 1][0]]
+    choices = _choice_list(
+        inp.own, course, [it[3] for it in items], [it[4] for it in items], [it[2] for it in items],
+        params, inp.target, sink,
+    )  # fmt: skip
+    ids = inp.obstacles.ids
+    notes_l = []
+    for it, (c, why) in zip(items, choices, strict=True):
+        cv[it[1]] = c
+        if c != 0.0:
+            notes_l.append(f"vortex {ids[it[0]]}={c:+.3f} ({why})")
+    return cv, tuple(notes_l)
+
+
+def _first(item: tuple) -> int:
+    return item[0]
+
+
+def _selected_active(
+    sel: _Selection, static_speed_mps: float, suspend_cpa_m: float
+) -> tuple[list[tuple[Encounter, ObstacleState, float]], list[str]]:
+    """:func:`_active_encounters` from the selection (acted on: a situation as well)."""
+    none_sit, give_way = Situation.NONE, Role.GIVE_WAY
+    head_on, overtaking, crossing = Situation.HEAD_ON, Situation.OVERTAKING, Situation.CROSSING
+    out = []
+    giving_way = []
+    for enc, state, speed in zip(sel.encounters, sel.states, sel.speeds, strict=True):
+        sit = enc.situation
+        if sit is not none_sit and speed >= static_speed_mps:
+            out.append((enc, state, speed))
+            if (
+                sit is head_on or sit is overtaking or (sit is crossing and enc.role is give_way)
+            ) and enc.cpa_m < suspend_cpa_m:
+                giving_way.append(enc.obstacle_id)
+    return out, giving_way
+
+
 def _strengths_for(
     inp: PlannerInput, params: StreamFunctionParams, variant: Variant, keep: np.ndarray, sink: float
 ) -> tuple[np.ndarray, tuple[str, ...]]:
@@ -602,23 +708,11 @@ def _strengths_for(
     encounters = inp.encounters
     index = inp.encounter_index
     if not params.vortex and len(index) == len(encounters) and isinstance(obstacles, ObstacleArrays):
-        # through encounter_index (ids are unique in valid input, so this is the by-id look-up of
-        # _strength_pairs): only obstacles with an encounter with a role or risk can have C_vi != 0
-        pos = {o: j for j, o in enumerate(idx)}
-        last = {o: e for e, o in zip(encounters, index, strict=True) if o in pos}  # the last one wins
-        none_role = Role.NONE
-        chosen = sorted(o for o, e in last.items() if e.risk or e.role is not none_role)
-        cv = np.zeros(keep.size)
-        if not chosen:
-            return cv, ()
-        own, target, ids = inp.own, inp.target, obstacles.ids
-        notes_l = []
-        for o, state in zip(chosen, obstacles.states(chosen), strict=True):
-            c, why = _choice(own, state, last[o], params, target, sink)
-            cv[pos[o]] = c
-            if c != 0.0:
-                notes_l.append(f"vortex {ids[o]}={c:+.3f} ({why})")
-        return cv, tuple(notes_l)
+        # through encounter_index (the by-id look-up of _strength_pairs, ids being unique in
+        # valid input): only obstacles with an encounter with a role or risk can have C_vi != 0
+        sel = _selection(encounters, index, obstacles)
+        assert sel is not None
+        return _selected_strengths(sel, inp, params, keep, sink, inp.own.course_rad)
     choices = _strength_pairs(inp.own, obstacles, inp.encounters, params, inp.target, sink, idx)
     cv = np.array([c for c, _ in choices], dtype=float)
     ids = obstacles.ids if isinstance(obstacles, ObstacleArrays) else None
@@ -652,19 +746,42 @@ def _colregs_rules(
       but the circle-theorem flow alone would bend the course.
 
     The candidates are narrowed as a Python list of flags; the not-ahead-of-bow rule evaluates
-    the along-track distance (plain floats, the same operations) only at the candidates whose
-    segment crosses the course line.
+    the course-line test and the along-track distance (plain floats, the same operations) only
+    at the still allowed candidates, the distance only where the segment crosses the line.
     """
     active, giving_way = _active_encounters(inp, params.static_speed_mps, params.suspend_cpa_m)
-    if not active:
-        return admissible, ()
-    suspended = f"Rule 17(a) suspended, giving way to {', '.join(giving_way)}"
     if course is None:  # own course (the caller may pass inp.own.course_rad)
         course = inp.own.course_rad
+    return _apply_rules(active, giving_way, inp, params, step_vec, admissible, course)
+
+
+def _apply_rules(
+    active: list[tuple[Encounter, ObstacleState, float]],
+    giving_way: list[str],
+    inp: PlannerInput,
+    params: StreamFunctionParams,
+    step_vec: np.ndarray,
+    admissible: np.ndarray,
+    course: float,
+) -> tuple[np.ndarray, tuple[str, ...]]:
+    """:func:`_colregs_rules` given the acted-on encounters and the give-way ids
+    (:func:`_active_encounters`); the parameters are read once, Rule 17(b)
+    (:func:`~guidance_service.planners.vortex.stand_on_acts_radius`) is written out."""
+    if not active:
+        return admissible, ()
+    suspended = ""
     dn, de = step_vec.real, step_vec.imag
     reach = -1.0
     origin_n, origin_e = inp.current_waypoint
     bow_ok = params.give_way_not_ahead
+    cf = params.circle_factor
+    so_cpa, so_tcpa = params.stand_on_cpa_factor, params.stand_on_tcpa_s
+    overtaken, crossing, overtaking, stand_on = (
+        Situation.OVERTAKEN,
+        Situation.CROSSING,
+        Situation.OVERTAKING,
+        Role.STAND_ON,
+    )
     notes: list[str] = []
     allowed: list[bool] = []
     kept = -1
@@ -672,16 +789,17 @@ def _colregs_rules(
     dn_l: list[float] = []
     de_l: list[float] = []
     for enc, state, speed in active:
-        oid = enc.obstacle_id
         sit = enc.situation
-        if sit is Situation.OVERTAKEN or (sit is Situation.CROSSING and enc.role is Role.STAND_ON):
-            if stand_on_acts_radius(state[4], enc, params):
+        if sit is overtaken or (sit is crossing and enc.role is stand_on):
+            if enc.cpa_m < so_cpa * (cf * state[4]) and 0.0 <= enc.tcpa_s <= so_tcpa:  # stand_on_acts
                 if enc.relative_bearing_rad >= 0.0:
                     continue
                 name = "Rule 17(c) no port turn"
                 rule = no_port_turn(course, dn, de)
             elif giving_way:
-                notes.append(f"{oid}: {suspended}")
+                if not suspended:
+                    suspended = f"Rule 17(a) suspended, giving way to {', '.join(giving_way)}"
+                notes.append(f"{enc.obstacle_id}: {suspended}")
                 continue
             elif params.stand_on_half_angle_deg < 90.0:
                 name = "Rule 17(a) keep course"
@@ -694,8 +812,7 @@ def _colregs_rules(
                 allowed = admissible.tolist()
                 kept = allowed.count(True)
             removed = [j for j, (a, r) in enumerate(zip(allowed, rule.tolist(), strict=True)) if a and not r]
-        elif bow_ok and (sit is Situation.CROSSING or sit is Situation.OVERTAKING):
-            name = "Rule 15 not ahead of bow" if sit is Situation.CROSSING else "Rule 13 not ahead of bow"
+        elif bow_ok and (sit is crossing or sit is overtaking):
             if kept < 0:
                 allowed = admissible.tolist()
                 kept = allowed.count(True)
@@ -710,36 +827,40 @@ def _colregs_rules(
                 reach = float(np.abs(step_vec).max()) if step_vec.size else 0.0
             if abs(c0) > reach or c0 == 0.0 or c0 != c0:  # keeps every candidate
                 if not kept:
-                    notes.append(f"{oid}: {name} would remove all candidates, skipped")
+                    notes.append(f"{enc.obstacle_id}: {_bow_rule(sit)} would remove all candidates, skipped")
                 continue
-            c1 = c0 + (un * de - ue * dn)
-            crossing = np.flatnonzero(c1 <= 0.0 if c0 > 0.0 else c1 >= 0.0).tolist()
-            if not crossing:
-                if not kept:
-                    notes.append(f"{oid}: {name} would remove all candidates, skipped")
-                continue
+            name = _bow_rule(sit)
             if not dn_l:
                 dn_l, de_l = dn.tolist(), de.tolist()
-            c1_l = c1.tolist()
             removed = []
-            for j in crossing:
-                s = min(max(c0 / (c0 - c1_l[j]), 0.0), 1.0)
-                along = un * (rn0 + s * dn_l[j]) + ue * (re0 + s * de_l[j]) - s * speed * inp.step_dt_s
-                if along > 0.0 and allowed[j]:
-                    removed.append(j)
+            pos_side = c0 > 0.0
+            dt_s = inp.step_dt_s
+            for j, ok in enumerate(allowed):  # the still allowed candidates whose segment crosses the line
+                if ok:
+                    c1 = c0 + (un * de_l[j] - ue * dn_l[j])
+                    if c1 <= 0.0 if pos_side else c1 >= 0.0:
+                        s = min(max(c0 / (c0 - c1), 0.0), 1.0)
+                        along = un * (rn0 + s * dn_l[j]) + ue * (re0 + s * de_l[j]) - s * speed * dt_s
+                        if along > 0.0:
+                            removed.append(j)
         else:
             continue
         k = kept - len(removed)
         if not k:
-            notes.append(f"{oid}: {name} would remove all candidates, skipped")
+            notes.append(f"{enc.obstacle_id}: {name} would remove all candidates, skipped")
             continue
         if removed:
-            notes.append(f"{oid}: {name} removed {len(removed)}")
+            notes.append(f"{enc.obstacle_id}: {name} removed {len(removed)}")
             for j in removed:
                 allowed[j] = False
             kept = k
             changed = True
     return (np.array(allowed, dtype=bool) if changed else admissible), tuple(notes)
+
+
+def _bow_rule(sit: Situation) -> str:
+    """The note name of the not-ahead-of-bow rule of a crossing (Rule 15) or overtaking (Rule 13)."""
+    return "Rule 15 not ahead of bow" if sit is Situation.CROSSING else "Rule 13 not ahead of bow"
 
 
 def _active_encounters(
@@ -877,7 +998,14 @@ def step(inp: PlannerInput, params: StreamFunctionParams, variant: Variant = Var
         float(params.influence_factor * params.circle_factor), float(lim_m),
     )  # fmt: skip
     sink = params.sink_at(abs(zc - zt))
-    cv, vnotes = _strengths_for(inp, params, variant, keep, sink)
+    encounters = inp.encounters
+    sel = None
+    if encounters and variant != Variant.ORIGINAL and isinstance(obstacles, ObstacleArrays):
+        sel = _selection(encounters, inp.encounter_index, obstacles)
+    if sel is not None and not params.vortex:
+        cv, vnotes = _selected_strengths(sel, inp, params, keep, sink, course)
+    else:
+        cv, vnotes = _strengths_for(inp, params, variant, keep, sink)
     notes = vnotes + notes
 
     dz = zc - zt
@@ -894,9 +1022,13 @@ def step(inp: PlannerInput, params: StreamFunctionParams, variant: Variant = Var
     )  # fmt: skip
     if n_blocked:
         notes += (f"{n_blocked} candidates blocked by obstacles",)
-    if variant == Variant.COLREGS and inp.encounters:
+    if variant == Variant.COLREGS and encounters:
         step_vec = sv_f.view(complex)[:, 0]
-        admissible, snotes = _colregs_rules(inp, params, step_vec, admissible, course)
+        if sel is None:
+            admissible, snotes = _colregs_rules(inp, params, step_vec, admissible, course)
+        else:
+            active, giving_way = _selected_active(sel, params.static_speed_mps, params.suspend_cpa_m)
+            admissible, snotes = _apply_rules(active, giving_way, inp, params, step_vec, admissible, course)
         notes += snotes
     n_adm = int(np.count_nonzero(admissible))
     if n_adm == 0:

@@ -233,6 +233,95 @@ def _choice(
     return sign * mag, "astern"
 
 
+def _choice_list(
+    own: OwnShip,
+    course: float,
+    states: Sequence[ObstacleState],
+    speeds: Sequence[float],
+    encounters: Sequence[Encounter | None],
+    params: StreamFunctionParams,
+    target: tuple[float, float],
+    sink: float,
+) -> list[tuple[float, str]]:
+    """:func:`_choice` for many obstacles at once: the same operations on plain floats, the
+    parameters read once (``course`` = ``own.course_rad``, ``speeds[k]`` = the speed of
+    ``states[k]``, ``hypot(v_north, v_east)``); ``tests/test_stream_function.py`` holds it to
+    :func:`_choice` bit for bit."""
+    static = params.static_speed_mps
+    cf = params.circle_factor
+    so_cpa, so_tcpa = params.stand_on_cpa_factor, params.stand_on_tcpa_s
+    gain, vmin, vmax = params.vortex_gain, params.vortex_min, params.vortex_max
+    tn, te = target
+    on, oe = own.north_m, own.east_m
+    hypot, isfinite, inf = math.hypot, math.isfinite, math.inf
+    role_none, stand_on, overtaken = Role.NONE, Role.STAND_ON, Situation.OVERTAKEN
+    head_on, overtaking, crossing = Situation.HEAD_ON, Situation.OVERTAKING, Situation.CROSSING
+    cos_s = sin_s = 0.0
+    have_cs = False
+    out: list[tuple[float, str]] = []
+    for state, speed, enc in zip(states, speeds, encounters, strict=True):
+        if speed < static:
+            out.append((0.0, "static"))
+            continue
+        if enc is None:
+            out.append((0.0, "no encounter"))
+            continue
+        role = enc.role
+        if not enc.risk and role == role_none:
+            out.append((0.0, "no risk"))
+            continue
+        sit = enc.situation
+        n, e, r = state[0], state[1], state[4]
+        a = cf * r  # params.circle_radius
+        cpa = enc.cpa_m
+        is_stand_on = role == stand_on or sit == overtaken
+        if is_stand_on and not (cpa < so_cpa * a and 0.0 <= enc.tcpa_s <= so_tcpa):  # stand_on_acts
+            out.append((0.0, "Rule 17(a): stand on"))
+            continue
+        # _magnitude
+        h = hypot(n - tn, e - te)
+        dist = a if a > h else h  # max(h, a)
+        critical = sink * a / dist
+        if not isfinite(cpa):
+            cpa = inf
+        cpa0 = 0.0 if cpa < 0.0 else cpa  # max(cpa, 0.0)
+        kappa = gain * (1.0 + speed * dist / sink) * (2.0 * a / (a + cpa0))
+        kappa = vmin if vmin > kappa else kappa  # max(kappa, vmin)
+        mag = critical * (vmax if vmax < kappa else kappa)  # min(., vmax)
+        sign = 0.0
+        if is_stand_on:
+            why = "Rule 17(b): starboard"
+        elif sit == head_on:
+            out.append((mag, "Rule 14: leave it to port"))
+            continue
+        elif sit == overtaking:
+            out.append(((mag if enc.relative_bearing_rad <= 0.0 else -mag), "Rule 13: keep own side"))
+            continue
+        elif sit == crossing:
+            out.append((mag, "Rule 15: astern, leave it to port"))
+            continue
+        else:  # _astern_sign
+            un = on - n
+            ue = oe - e
+            cross = un * state[3] - ue * state[2]
+            norm = hypot(un, ue) * hypot(state[2], state[3])
+            if norm <= 0.0 or abs(cross) < _DEGENERATE_SIN * norm:
+                why = "starboard (degenerate)"
+            else:
+                sign = 1.0 if cross > 0.0 else -1.0
+                why = "astern"
+        if sign == 0.0:  # _starboard_sign: ned_to_body(ue, -un, course)[1]
+            if not have_cs:
+                cos_s, sin_s = math.cos(course), math.sin(course)
+                have_cs = True
+            un = on - n
+            ue = oe - e
+            t_sway = -sin_s * ue + cos_s * -un
+            sign = -1.0 if t_sway < 0.0 else 1.0
+        out.append((sign * mag, why))
+    return out
+
+
 def vortex_strengths(
     own: OwnShip,
     obstacles: Sequence[Obstacle],
@@ -274,7 +363,13 @@ def _strength_pairs(
     else:
         pairs = zip([obstacles[k].id for k in auto], [state_of(obstacles[k]) for k in auto], strict=True)
     get = by_id.get
-    chosen = [_choice(own, state, get(oid), params, target, sink) for oid, state in pairs]
+    states: list[ObstacleState] = []
+    encs: list[Encounter | None] = []
+    for oid, state in pairs:
+        states.append(state)
+        encs.append(get(oid))
+    speeds = [math.hypot(s[2], s[3]) for s in states]
+    chosen = _choice_list(own, own.course_rad, states, speeds, encs, params, target, sink)
     if not n_over:
         return chosen
     it = iter(chosen)

@@ -594,8 +594,10 @@ def run_sil_scenario(
     ``during(ctx)``, if given, is called once after the vessel starts (``ctx`` holds the
     processes, the recorder and the ports) - the tests use it to kill or restart things.
     """
+    from guidance_service import planners
     from guidance_service.daemon.config import to_toml
 
+    planners.warm_up()  # fill numba's on-disk cache here, so the daemon starts without compiling
     scenario = load_scenario(scenario_path)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -103,6 +103,7 @@ from functools import lru_cache
 import numpy as np
 
 from guidance_service.params.schema import ParamError, field_spec
+from guidance_service.planners import _nf_kernels as _nfk
 from guidance_service.planners.base import PlannerInput, PlannerStep, Variant, encounter_states
 from guidance_service.planners.colregs_filter import (
     ColregsFilterParams,
@@ -879,10 +880,123 @@ def step(
     if not (math.isfinite(dt) and dt >= 0.0):
         raise ValueError(f"step_dt_s must be finite and >= 0, got {inp.step_dt_s!r}")
     with np.errstate(divide="ignore", invalid="ignore"):
-        return _step(inp, params, variant, cur, target, dt)
+        if params.turn_rate_rps > 0.0 and params.swept_check and dt > 0.0:  # the default settings
+            return _step_compiled(inp, params, variant, cur, target, dt)
+        return _step_reference(inp, params, variant, cur, target, dt)
 
 
-def _step(
+def _step_compiled(
+    inp: PlannerInput,
+    params: NavigationFunctionParams,
+    variant: Variant,
+    cur: tuple[float, float],
+    target: tuple[float, float],
+    dt: float,
+) -> PlannerStep:
+    """:func:`_step_reference` with turn delay and swept check (``turn_rate_rps > 0``,
+    ``swept_check``, ``step_dt_s > 0``), the candidate x obstacle math in the kernels of
+    :mod:`~guidance_service.planners._nf_kernels` (the same operations; the target check, the
+    COLREGs rules and the delta U conditions stay as in the reference)."""
+    ws = inp.workspace
+    n_r = params.n_r
+    size, cells = ws.size_m, ws.cells
+    dx = size[0] / cells[0]  # Workspace.d_x, d_y, nearest_node and node, inline
+    dy = size[1] / cells[1]
+    north_min = ws.center_m[0] - 0.5 * size[0]
+    east_min = ws.center_m[1] - 0.5 * size[1]
+    nx, ny = cells
+    i0 = min(max(round((cur[0] - north_min) / dx), 0), nx)
+    j0 = min(max(round((cur[1] - east_min) / dy), 0), ny)
+    pc = (north_min + i0 * dx, east_min + j0 * dy)
+    rows = _rows(n_r, dx, dy, params.min_step_cells)
+    ring = rows.ring
+    m = rows.dn.shape[0] - 1  # rows 0..m-1: candidates; row m: the current node
+    tau = dt / (n_r * min(dx, dy))
+    rel = _relative_columns(inp.obstacles, pc, (target, ws.center_m))
+    n_obs = rel.shape[1] - 2
+    tn, te = float(rel[0, -2]), float(rel[1, -2])
+    notes: list[str] = []
+    course = inp.own.course_rad
+    if max(abs(tn) / dx, abs(te) / dy) <= n_r + 1e-9:  # the target within range: the reference check
+        obs = rel[:, :n_obs]
+        radius = obs[4]
+        radius[radius <= 0.0] = params.obstacle_radius_m
+        cols = _distance_columns(rel[0], rel[1])
+        q2 = cols[2, :n_obs]
+        if n_obs:
+            near = _near(obs, q2, params, ring.reach_m, max(dt, ring.reach_m * tau + (
+                math.pi / params.turn_rate_rps)))  # fmt: skip
+        else:
+            near = np.empty(0, dtype=np.intp)
+        k = near.shape[0]
+        near_obs = obs[:, near]
+        if params.clearance_m > 0.0:
+            near_obs[4] += params.clearance_m
+        t_ring = _single_ring(tn, te)
+        t_d0 = t_ring.feat4 @ cols[:, near]
+        t_delay = _turn_angles(t_ring, course) / params.turn_rate_rps
+        if k:
+            t_pad = np.zeros((1, _width(k)))
+            t_pad[:, :k] = t_d0
+            t_o2, t_run2 = _tiles(t_ring.dn, t_ring.de, tau * t_ring.feat[:, 6], t_pad.shape[1])
+            t_blocked, _ = _clearance_turning(t_o2, t_run2, t_delay, t_pad, near_obs, q2[near], dt, None)
+        else:
+            t_blocked, _ = _clearance_delayed(t_ring, t_delay, t_d0, near_obs, q2[near], dt, tau, True, None)
+        if not t_blocked[0]:
+            return PlannerStep(target, True, 0.0, 1, False, ("target within range",))
+        notes.append("target within range but blocked")
+    if params.boundary == "circumscribed":  # boundary_radius_m, inline
+        r0: float | None = 0.5 * math.hypot(size[0], size[1]) + math.hypot(dx, dy)
+    else:
+        r0 = boundary_radius_m(ws, params)
+    colregs = variant is Variant.COLREGS
+    sq, free, in_conflict, turn, dist_t, pc_inside = _nfk.prepare(
+        ring.feat, rows.index, ring.di, ring.dj, rel, i0, j0, nx, ny, math.cos(course), math.sin(course),
+        dt, tau, params.turn_rate_rps, params.clearance_m, params.conflict_range_m, colregs,
+        params.obstacle_radius_m, max(dt, ring.reach_m * tau + math.pi / params.turn_rate_rps),
+        ring.reach_m, 0.0 if r0 is None else r0, r0 is not None,
+    )  # fmt: skip
+    np.log(sq, out=sq)
+    base = np.empty(m + 1)
+    lu_cur = _nfk.log_u(sq, n_obs, base, True, params.kappa)
+    if pc_inside:
+        lu_cur[m] = 0.0
+    f, n_free, stuck = _nfk.finish(np.exp(lu_cur), dist_t, params.gamma1, free)
+    if not n_free:
+        return PlannerStep(pc, False, float(f[m]), 0, True, (*notes, "no collision-free candidate"))
+    allowed = free
+
+    if colregs:
+        if inp.encounters:
+            obstacles = inp.obstacles
+            if len(inp.encounter_index) == len(inp.encounters) and isinstance(obstacles, ObstacleArrays):
+                active, positions = acted_on_positions(inp.encounters, inp.encounter_index)
+                states = obstacles.states(positions)
+            else:
+                active, states = encounter_states(inp, acted_on)
+            if active:
+                bits, rule_notes = colregs_filter_bits(
+                    pc, rows.dn, rows.de, course, active, states, dt, params.colregs, _bits(allowed),
+                    ring.reach_sq_m,
+                )  # fmt: skip
+                allowed = _unbits(bits, m + 1)
+                notes.extend(rule_notes)
+        if np.count_nonzero(in_conflict):
+            sq_n, inside_n = _nfk.next_sq(ring.feat, rows.index, rel, dt, params.obstacle_radius_m)
+            np.log(sq_n, out=sq_n)
+            lu_next = _nfk.log_u(sq_n, n_obs, base, False, params.kappa)
+            if pc_inside or inside_n:
+                lu_next[m] = 0.0
+            allowed = _delta_u_rules(lu_cur, lu_next, in_conflict, allowed, notes)
+
+    best = _nfk.select(allowed, f, turn, params.turn_weight)
+    if stuck:
+        notes.append("no candidate improves on the current node (local minimum or saddle)")
+    nxt = (float(rows.dn[best] + pc[0]), float(rows.de[best] + pc[1]))
+    return PlannerStep(nxt, False, float(f[best]), int(np.count_nonzero(allowed)), stuck, tuple(notes))
+
+
+def _step_reference(
     inp: PlannerInput,
     params: NavigationFunctionParams,
     variant: Variant,

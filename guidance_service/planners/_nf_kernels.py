@@ -1,0 +1,448 @@
+"""Compiled (numba) kernels of the navigation-function planner's candidate x obstacle math.
+
+:func:`guidance_service.planners.navigation_function.step` spent its time in ~130 small numpy
+calls (~0.5-1.5 us of call overhead each on (73 x K) arrays); these kernels do the same
+arithmetic in one compiled loop per stage, for the default settings (turn delay and swept
+check; the other settings keep the numpy step):
+
+* :func:`prepare`: the turn angles of the rows, the squared distances of the rows to the
+  obstacles, the target and the workspace centre (``|o|^2 - 2 o.q + |q|^2`` with the FMA
+  chain of OpenBLAS' dgemm, so the same bits as ``ring.feat4 @ cols``), the near obstacles
+  (``_near``), the clearance checks (``_obstacle_table`` + ``_clearance_turning``: blocked and
+  in conflict) and the grid bounds;
+* numpy's ``log`` on that (rows x points) buffer (the SIMD log: the same bits as the step);
+* :func:`log_u`: the sums of log beta (numpy's pairwise summation), the boundary and target
+  terms and ``logaddexp`` (5.1)-(5.3) at the rows;
+* numpy's ``exp``, then :func:`finish`: the cost (5.7), the free rows and ``stuck``;
+* :func:`next_sq` / :func:`log_u` for ``log U`` at the next time (delta U of (5.4)), and
+  :func:`select`: the argmin of the cost plus turn penalty (first in row-major order).
+
+The numpy functions of :mod:`~guidance_service.planners.navigation_function` are the reference
+(``_step_reference``, ``_clearance_turning``, ``_log_u``): the kernels repeat their operations
+in the same order and ``tests/test_nf_kernels.py`` holds them to it (1e-12 relative for floats,
+exact for flags). Compiled ``acos`` (the turn angles) may differ from numpy's in the last bit.
+
+Conventions: float64 C-contiguous arrays (the ring tables always as the memoised read-only
+arrays, the per-step arrays writeable), Python floats/ints/bools of fixed types, so that every
+kernel compiles for exactly one signature. Pure functions, no globals, no I/O, no recursion
+(a recursive function crashed when loaded from numba's on-disk cache). ``error_model="numpy"``:
+division by zero gives inf/nan, no exception.
+
+:func:`warm_up` calls every kernel once with the production types, so a daemon can compile (or
+load the on-disk cache) at start-up instead of in its first planning step.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+from llvmlite import ir
+from numba.core import cgutils, types
+from numba.extending import intrinsic
+
+_jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+_LOGE2 = 0.693147180559945309417232121458176568
+
+
+@intrinsic
+def _fma(typingctx, a, b, c):
+    """``a b + c`` with one rounding (``llvm.fma.f64``), as OpenBLAS' dgemm kernels use it."""
+    sig = types.float64(types.float64, types.float64, types.float64)
+
+    def codegen(context, builder, signature, args):
+        d = ir.DoubleType()
+        fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(d, [d, d, d]), "llvm.fma.f64")
+        return builder.call(fn, args)
+
+    return sig, codegen
+
+
+@_jit
+def _dot4(a0: float, a1: float, a2: float, a3: float, b0: float, b1: float, b2: float, b3: float) -> float:
+    """One element of a ``(M, 4) @ (4, N)`` product as OpenBLAS' dgemm computes it (N >= 2)."""
+    return _fma(a3, b3, _fma(a2, b2, _fma(a1, b1, a0 * b0)))
+
+
+@_jit
+def _pairwise_block(a: np.ndarray, n: int) -> float:
+    """numpy's pairwise summation of ``a[:n]`` for ``n <= 128`` (8 accumulators)."""
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += a[i]
+        return res
+    r0 = a[0]
+    r1 = a[1]
+    r2 = a[2]
+    r3 = a[3]
+    r4 = a[4]
+    r5 = a[5]
+    r6 = a[6]
+    r7 = a[7]
+    i = 8
+    end = n - (n % 8)
+    while i < end:
+        r0 += a[i]
+        r1 += a[i + 1]
+        r2 += a[i + 2]
+        r3 += a[i + 3]
+        r4 += a[i + 4]
+        r5 += a[i + 5]
+        r6 += a[i + 6]
+        r7 += a[i + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[i]
+        i += 1
+    return res
+
+
+@_jit
+def _pairwise(a: np.ndarray, n: int) -> float:
+    """``np.add.reduce(a[:n])``: numpy's pairwise summation (blocks of <= 128 added as a tree,
+    split at ``n // 2`` rounded down to a multiple of 8), without recursion."""
+    if n <= 128:
+        return 0.0 + _pairwise_block(a, n)
+    los = np.empty(64, dtype=np.int64)
+    ns = np.empty(64, dtype=np.int64)
+    phase = np.zeros(64, dtype=np.int64)
+    left = np.empty(64)
+    top = 0
+    los[0] = 0
+    ns[0] = n
+    while True:
+        lo = los[top]
+        nn = ns[top]
+        if nn > 128:  # descend into the left half
+            phase[top] = 1
+            h = nn // 2
+            h -= h % 8
+            los[top + 1] = lo
+            ns[top + 1] = h
+            top += 1
+            continue
+        ret = _pairwise_block(a[lo:], nn)
+        top -= 1
+        while top >= 0 and phase[top] == 2:  # right half done: combine, go up
+            ret = left[top] + ret
+            top -= 1
+        if top < 0:
+            return 0.0 + ret
+        left[top] = ret  # left half done: the right half next
+        phase[top] = 2
+        h = ns[top] // 2
+        h -= h % 8
+        los[top + 1] = los[top] + h
+        ns[top + 1] = ns[top] - h
+        top += 1
+
+
+@_jit
+def _logaddexp0(y: float) -> float:
+    """``np.logaddexp(0.0, y)`` (numpy's npy_logaddexp)."""
+    if y == 0.0:
+        return _LOGE2
+    tmp = 0.0 - y
+    if tmp > 0.0:
+        return math.log1p(math.exp(-tmp))
+    if tmp <= 0.0:
+        return y + math.log1p(math.exp(tmp))
+    return tmp  # NaN
+
+
+@_jit
+def prepare(
+    feat: np.ndarray,
+    index: np.ndarray,
+    di: np.ndarray,
+    dj: np.ndarray,
+    rel: np.ndarray,
+    i0: int,
+    j0: int,
+    nx: int,
+    ny: int,
+    cos_c: float,
+    sin_c: float,
+    dt: float,
+    tau: float,
+    turn_rate: float,
+    clearance: float,
+    conflict_m: float,
+    conflict: bool,
+    default_radius: float,
+    horizon: float,
+    reach: float,
+    r0: float,
+    has_r0: bool,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool]:
+    """The rows' checks and squared distances for one step (``_step_reference`` up to the logs).
+
+    ``feat``, ``index``, ``di``, ``dj``: the ring features, the rows' ring positions (the current
+    node last) and the ring's grid offsets; ``rel``: ``(5, N + 2)`` obstacle north, east relative
+    to the node, v_north, v_east, radius (0: ``default_radius``), then the target and the
+    workspace centre (relative). Returns ``sq`` ``(M + 1, N + 2)``: the rows' squared distances to
+    the obstacles and the target, and in the last column ``max(r0^2 - |c - p|^2, 0)`` (1 without
+    ``r0``: ``log`` gives 0); ``free`` (in the grid and not blocked; the node row False); the
+    rows' conflict flags (all False without ``conflict``), ``|turn|``, ``|p - p_t|`` and whether
+    the node is inside an obstacle."""
+    m1 = index.shape[0]
+    n = rel.shape[1] - 2
+    w = n + 2
+    turn = np.empty(m1)
+    for i in range(m1):
+        r = index[i]
+        length = feat[r, 6]
+        safe = length if length > 0.0 else 1.0
+        cos_t = (cos_c * feat[r, 0] + sin_c * feat[r, 1]) / safe
+        if cos_t < -1.0:
+            cos_t = -1.0
+        if cos_t > 1.0:
+            cos_t = 1.0
+        turn[i] = 0.0 if length == 0.0 else math.acos(cos_t)
+    # columns of the product: -2 q_n, -2 q_e, |q|^2 (the 1 of the fourth column is implicit)
+    c0 = np.empty(w)
+    c1 = np.empty(w)
+    c2 = np.empty(w)
+    rad = np.empty(n)
+    pc_inside = False
+    for j in range(w):
+        qn = rel[0, j]
+        qe = rel[1, j]
+        c0[j] = qn * -2.0
+        c1[j] = qe * -2.0
+        c2[j] = qn * qn + qe * qe
+        if j < n:
+            rj = rel[4, j]
+            if rj <= 0.0:
+                rj = default_radius
+            rad[j] = rj
+            if c2[j] <= rj * rj:
+                pc_inside = True
+    sq = np.empty((m1, w))
+    dist_t = np.empty(m1)
+    for i in range(m1):
+        r = index[i]
+        a0 = feat[r, 0]
+        a1 = feat[r, 1]
+        a3 = feat[r, 3]
+        for j in range(w):
+            sq[i, j] = _dot4(a0, a1, 1.0, a3, c0[j], c1[j], c2[j], 1.0)
+        dist_t[i] = math.sqrt(sq[i, n])
+        if has_r0:
+            b = r0 * r0 - sq[i, n + 1]
+            sq[i, n + 1] = 0.0 if b < 0.0 else b
+        else:
+            sq[i, n + 1] = 1.0
+    free = np.zeros(m1, dtype=np.bool_)
+    for i in range(m1 - 1):
+        r = index[i]
+        ii = di[r] + i0
+        jj = dj[r] + j0
+        free[i] = ii >= 0 and ii <= nx and jj >= 0 and jj <= ny
+    in_conflict = np.zeros(m1, dtype=np.bool_)
+    # the near obstacles (_near) and their table (_obstacle_table)
+    near = np.empty(n, dtype=np.int64)
+    k = 0
+    for j in range(n):
+        lim = max(rad[j] + clearance, conflict_m)
+        lim += reach
+        lim += math.hypot(rel[2, j], rel[3, j]) * horizon
+        lim *= 1.0 + 1e-9
+        lim += 1e-6
+        if c2[j] <= lim * lim:
+            near[k] = j
+            k += 1
+    if k == 0:
+        return sq, free, in_conflict, turn, dist_t, pc_inside
+    tcp = np.empty(k)
+    w2 = np.empty(k)
+    inside = np.empty(k, dtype=np.bool_)
+    cr2 = conflict_m * conflict_m if conflict else -math.inf
+    clear = True
+    for t in range(k):
+        j = near[t]
+        a = rel[0, j]
+        b = rel[1, j]
+        c = rel[2, j]
+        d = rel[3, j]
+        wr = rad[j] + clearance if clearance > 0.0 else rad[j]
+        vv = c * c + d * d
+        tc = 0.0
+        if vv > 0.0:
+            tc = -(a * c + b * d) / vv
+            if tc < 0.0:  # max(t, 0.0), NaN kept as numpy's maximum keeps it
+                tc = 0.0
+        tcp[t] = tc
+        w2[t] = wr * wr
+        inside[t] = c2[j] <= w2[t]
+        if clear:
+            xn = a + c * tc
+            xe = b + d * tc
+            if xn * xn + xe * xe <= w2[t] * (1.0 + 1e-6) + 1e-9 * c2[j]:
+                clear = False
+    for i in range(m1):
+        r = index[i]
+        on = feat[r, 0]
+        oe = feat[r, 1]
+        run = tau * feat[r, 6]
+        dl = turn[i] / turn_rate
+        hit = False
+        conf = False
+        for t in range(k):
+            j = near[t]
+            qn = rel[0, j]
+            qe = rel[1, j]
+            vn = rel[2, j]
+            ve = rel[3, j]
+            xn = (on - qn) - vn * dt
+            xe = (oe - qe) - ve * dt
+            d1 = xn * xn + xe * xe
+            pn = vn * dl + qn
+            pe = ve * dl + qe
+            en = on - vn * run
+            ee = oe - ve * run
+            e2 = en * en + ee * ee
+            num = pn * en + pe * ee
+            s = num / e2 if e2 > 0.0 else 0.0
+            s = max(s, 0.0)
+            s = min(s, 1.0)
+            an = pn - en * s
+            ae = pe - ee * s
+            m2 = an * an + ae * ae
+            if not clear:
+                t1 = min(tcp[t], dl)
+                yn = t1 * vn + qn
+                ye = t1 * ve + qe
+                m2 = min(yn * yn + ye * ye, m2)
+            if inside[t]:
+                an = pn - en
+                ae = pe - ee
+                m2 = an * an + ae * ae
+            d01 = min(sq[i, j], d1)
+            if min(d01, m2) <= w2[t]:
+                hit = True
+            if d01 <= cr2:
+                conf = True
+        if hit:
+            free[i] = False
+        in_conflict[i] = conf
+    free[m1 - 1] = False
+    return sq, free, in_conflict, turn, dist_t, pc_inside
+
+
+@_jit
+def log_u(logsq: np.ndarray, n: int, base: np.ndarray, with_terms: bool, kappa: float) -> np.ndarray:
+    """``log U`` (5.1)-(5.3) at the rows of ``logsq`` (the logs of the squared distances to the
+    ``n`` obstacles in its first ``n`` columns: ``sum_i log beta_i`` by numpy's pairwise sum).
+    With ``with_terms`` the columns ``n`` and ``n + 1`` hold the logs of ``gamma`` and of
+    ``beta_0`` (:func:`prepare`), and ``base`` is filled with ``log beta_0 - kappa log gamma``;
+    otherwise ``base`` is that (from an earlier call). The current node's value (last row) is
+    not set to 0 here (the caller does, for a node inside an obstacle)."""
+    m1 = logsq.shape[0]
+    out = np.empty(m1)
+    for i in range(m1):
+        row = logsq[i]
+        if with_terms:
+            base[i] = row[n + 1] - kappa * row[n]
+        out[i] = _logaddexp0(_pairwise(row, n) + base[i]) / -kappa
+    return out
+
+
+@_jit
+def finish(
+    exp_lu: np.ndarray, dist_t: np.ndarray, gamma1: float, free: np.ndarray
+) -> tuple[np.ndarray, int, bool]:
+    """The cost (5.7) ``f = U + gamma_1 |p - p_t|`` of the rows; ``free`` loses the NaN rows.
+    Returns ``f``, the number of free rows and ``stuck`` (no free row below the current node's
+    cost, the last row)."""
+    m1 = exp_lu.shape[0]
+    f = np.empty(m1)
+    for i in range(m1):
+        f[i] = exp_lu[i] + gamma1 * dist_t[i]
+    f_pc = f[m1 - 1]
+    count = 0
+    low = math.inf
+    for i in range(m1):
+        if free[i]:
+            if f[i] == f[i]:
+                count += 1
+                if f[i] < low:
+                    low = f[i]
+            else:
+                free[i] = False
+    return f, count, low >= f_pc
+
+
+@_jit
+def next_sq(
+    feat: np.ndarray, index: np.ndarray, rel: np.ndarray, dt: float, default_radius: float
+) -> tuple[np.ndarray, bool]:
+    """The rows' squared distances to the ``N`` obstacles of ``rel`` (:func:`prepare`) predicted
+    ``dt`` ahead, and whether the current node is inside one of them then."""
+    m1 = index.shape[0]
+    n = rel.shape[1] - 2
+    c0 = np.empty(n)
+    c1 = np.empty(n)
+    c2 = np.empty(n)
+    inside = False
+    for j in range(n):
+        qn = rel[0, j] + rel[2, j] * dt
+        qe = rel[1, j] + rel[3, j] * dt
+        c0[j] = qn * -2.0
+        c1[j] = qe * -2.0
+        c2[j] = qn * qn + qe * qe
+        rj = rel[4, j]
+        if rj <= 0.0:
+            rj = default_radius
+        if c2[j] <= rj * rj:
+            inside = True
+    sq = np.empty((m1, n))
+    for i in range(m1):
+        r = index[i]
+        a0 = feat[r, 0]
+        a1 = feat[r, 1]
+        a3 = feat[r, 3]
+        for j in range(n):
+            sq[i, j] = _dot4(a0, a1, 1.0, a3, c0[j], c1[j], c2[j], 1.0)
+    return sq, inside
+
+
+@_jit
+def select(allowed: np.ndarray, f: np.ndarray, turn: np.ndarray, turn_weight: float) -> int:
+    """``argmin`` of ``f + turn_weight turn`` (``f`` alone at weight 0) over the allowed rows (the
+    first on ties; 0 when none is finite, as numpy's argmin of all inf)."""
+    best = 0
+    low = math.inf
+    for i in range(f.shape[0]):
+        if allowed[i]:
+            v = f[i] + turn_weight * turn[i] if turn_weight > 0.0 else f[i]
+            if v < low:
+                low = v
+                best = i
+    return best
+
+
+def warm_up() -> None:
+    """Compile (or load from the on-disk cache) every kernel with the production types (call
+    once at start-up; the ring tables read-only, as the planner passes them)."""
+    from guidance_service.planners.navigation_function import _rows
+
+    rows = _rows(1, 1.0, 1.0, 1)
+    ring = rows.ring
+    rel = np.array([[2.0, 0.5, 3.0, 0.0], [0.0, 1.5, 3.0, 0.0], [0.1, 0.0, 0.0, 0.0],
+                    [0.0, -0.1, 0.0, 0.0], [0.5, 0.0, 0.0, 0.0]])  # fmt: skip
+    sq, free, _conflict, turn, dist_t, _inside = prepare(
+        ring.feat, rows.index, ring.di, ring.dj, rel, 1, 1, 2, 2, 1.0, 0.0, 1.0, 0.5, 0.25, 0.5,
+        2.0, True, 1.5, 5.0, 1.5, 10.0, True,
+    )  # fmt: skip
+    np.log(sq, out=sq)
+    base = np.empty(sq.shape[0])
+    lu = log_u(sq, 2, base, True, 1.6)
+    f, _, _ = finish(np.exp(lu), dist_t, 0.05, free)
+    sq_n, _ = next_sq(ring.feat, rows.index, rel, 1.0, 1.5)
+    np.log(sq_n, out=sq_n)
+    log_u(sq_n, 2, base, False, 1.6)
+    select(free | True, f, turn, 0.03)

@@ -220,6 +220,7 @@ def test_warm_up_compiles_one_signature():
     k.warm_up()
     assert len(k.prepare.signatures) == 1
     assert len(k.evaluate.signatures) == 1
+    assert len(k.choose.signatures) == 1
 
 
 @settings(max_examples=30, deadline=None)
@@ -243,3 +244,26 @@ def test_strengths_through_encounter_index_equal_by_id(seed, n):
     by_id = dataclasses.replace(with_index, encounter_index=())
     got, want = (sf._strengths_for(i, P, Variant.COLREGS, keep, 1.3) for i in (with_index, by_id))
     assert np.array_equal(got[0], want[0]) and got[1] == want[1]
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    cost=st.lists(
+        st.one_of(st.floats(-1.0, 5.0), st.sampled_from([math.inf, math.nan, 0.0, 1.0])),
+        min_size=1,
+        max_size=48,
+    ),
+    seed=st.integers(0, 2**31),
+)
+def test_choose_equals_masked_argmin(cost, seed):
+    """choose: np.argmin with the inadmissible candidates at inf (ties: the first; NaN: the
+    first NaN) and the admissible count, including none admissible."""
+    rng = np.random.default_rng(seed)
+    c = np.array(cost, dtype=float)
+    adm = rng.random(c.size) < rng.choice([0.0, 0.5, 1.0])
+    masked = c.copy()
+    masked[~adm] = np.inf
+    got_k, got_n = k.choose(c, adm)
+    assert got_n == int(np.count_nonzero(adm))
+    if got_n:
+        assert got_k == int(np.argmin(masked))

@@ -792,3 +792,107 @@ def test_colregs_bow_rule_equals_the_filter_rule_narrowed(pn, pe, course, speed,
     assert np.array_equal(got, expected)
     removed = int(admissible.sum() - expected.sum())
     assert bool(removed) == any("removed" in n for n in notes)
+
+
+_SITUATIONS = list(Situation)
+_ROLES = list(Role)
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    seed=st.integers(0, 2**31),
+    n=st.integers(0, 12),
+    course=st.floats(-math.pi, math.pi),
+    sink=st.sampled_from([1e-9, 0.4, 3.2]),
+)
+def test_choice_list_equals_choice(seed, n, course, sink):
+    """vortex._choice_list (the batch on plain floats) gives _choice's strengths and reasons bit
+    for bit: every situation/role/risk, static obstacles, missing encounters, CPA nan/inf/negative,
+    17(b) both ways, the degenerate astern sign."""
+    from guidance_service.planners.vortex import _choice, _choice_list
+
+    rng = np.random.default_rng(seed)
+    own = OwnShip(*(float(v) for v in rng.uniform(-5, 5, 2)), course, 0.2 * math.cos(course), 0.0)
+    states, encs = [], []
+    for i in range(n):
+        pn, pe = (float(v) for v in rng.uniform(-6, 6, 2))
+        kind = i % 4
+        vn, ve = (0.0, 0.0) if kind == 0 else (float(v) for v in rng.uniform(-0.5, 0.5, 2))
+        if kind == 1:  # moving along the line of sight (degenerate astern sign)
+            vn, ve = 0.3 * (own.north_m - pn), 0.3 * (own.east_m - pe)
+        states.append([pn, pe, vn, ve, float(rng.uniform(0.2, 2.0))])
+        cpa = float(rng.choice([math.nan, math.inf, -0.5, 0.0, float(rng.uniform(0, 4))]))
+        sit = _SITUATIONS[int(rng.integers(len(_SITUATIONS)))]
+        role = _ROLES[int(rng.integers(len(_ROLES)))]
+        enc = Encounter(
+            f"o{i}", sit, role, "", Side.AHEAD, 5.0, float(rng.uniform(-3, 3)), 0.0, 0.0, cpa,
+            float(rng.choice([-1.0, 5.0, 30.0])), bool(rng.integers(2)),
+        )  # fmt: skip
+        encs.append(None if rng.random() < 0.1 else enc)
+    speeds = [math.hypot(s[2], s[3]) for s in states]
+    got = _choice_list(own, own.course_rad, states, speeds, encs, P, TARGET, sink)
+    want = [_choice(own, s, e, P, TARGET, sink) for s, e in zip(states, encs, strict=True)]
+    assert len(got) == len(want)
+    for (gc, gw), (wc, ww) in zip(got, want, strict=True):
+        assert gw == ww
+        assert gc == wc and math.copysign(1.0, gc) == math.copysign(1.0, wc)
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**31), n=st.sampled_from([1, 4, 12, 40]), dup=st.booleans())
+def test_step_one_encounter_pass_equals_the_by_id_path(seed, n, dup):
+    """step with ObstacleArrays and encounter_index (one pass for the vortex choice and the
+    COLREGs rules) equals the by-id path (_strengths_for / _colregs_rules), also with an
+    obstacle listed in two encounters (the last one counts for the vortex)."""
+    from guidance_service.planners import stream_function as sf_module
+    from guidance_service.world.obstacles import ObstacleArrays
+
+    rng = np.random.default_rng(seed)
+    obs = tuple(
+        Obstacle(
+            f"o{i}",
+            *(float(v) for v in rng.uniform(-7, 7, 2)),
+            *(float(v) for v in rng.uniform(-0.4, 0.4, 2)),
+            float(rng.uniform(0.3, 1.0)),
+        )
+        for i in range(n)
+    )
+    arrays = ObstacleArrays.predicted_from(obs, 0.0)
+    picked = sorted(rng.choice(n, size=max(1, (2 * n) // 3), replace=False).tolist())
+    if dup:
+        picked.append(picked[0])
+    encs = []
+    for i in picked:
+        sit = _SITUATIONS[int(rng.integers(len(_SITUATIONS)))]
+        role = _ROLES[int(rng.integers(len(_ROLES)))]
+        encs.append(
+            Encounter(
+                obs[i].id,
+                sit,
+                role,
+                "",
+                Side.AHEAD,
+                5.0,
+                float(rng.uniform(-3, 3)),
+                0.0,
+                0.0,
+                float(rng.uniform(0, 3)),
+                float(rng.uniform(-2, 25)),
+                bool(rng.integers(2)),
+            )
+        )
+    own = _own((float(rng.uniform(-2, 8)), float(rng.uniform(-3, 3))), float(rng.uniform(0, 2 * math.pi)))
+    with_index = PlannerInput(
+        WS, own, (own.north_m, own.east_m), TARGET, arrays, tuple(encs), 0.0, 5.0, tuple(picked)
+    )
+    by_id = dataclasses.replace(with_index, encounter_index=())
+    for params in (P, dataclasses.replace(P, stand_on_half_angle_deg=30.0)):
+        assert step(with_index, params) == step(by_id, params)
+        got = step(with_index, params)
+        ref = sf_module._step_reference(with_index, params)
+        assert (got.next_waypoint, got.candidates, got.stuck, got.notes) == (
+            ref.next_waypoint,
+            ref.candidates,
+            ref.stuck,
+            ref.notes,
+        )

@@ -8,7 +8,9 @@ one compiled loop per stage:
   turn delays) and the pruning of the obstacles (``_reach_keep``);
 * :func:`evaluate`: the field constants of the kept obstacles (``build_field``), the stream
   differences (``_sink_difference``, ``_terms``), the blocked test (``_blocked``), the cost,
-  the flow at the current waypoint (``_flow``) and the downstream filter.
+  the flow at the current waypoint (``_flow``) and the downstream filter;
+* :func:`choose`: the number of admissible candidates and the cheapest of them (``np.argmin``
+  with the others at ``inf``), after the COLREGs rules.
 
 The numpy functions of :mod:`~guidance_service.planners.stream_function` are the reference:
 the kernels repeat their operations in the same order (complex products and quotients written
@@ -661,6 +663,28 @@ def evaluate(
     return n_blocked, low_flow
 
 
+@_jit
+def choose(cost: np.ndarray, adm: np.ndarray) -> tuple[int, int]:
+    """``(k, n_adm)``: ``np.argmin`` of ``cost`` with the inadmissible candidates at ``inf`` (the
+    first of equal minima, the first NaN if there is one; 0 if none is admissible) and the
+    number of admissible candidates."""
+    n_adm = 0
+    best = 0
+    bv = math.inf
+    nan_at = -1
+    for j in range(cost.shape[0]):
+        if adm[j]:
+            n_adm += 1
+            v = cost[j]
+            if v != v:
+                if nan_at < 0:
+                    nan_at = j
+            elif v < bv:
+                best = j
+                bv = v
+    return (nan_at if nan_at >= 0 else best), n_adm
+
+
 def readonly(a: np.ndarray) -> np.ndarray:
     """``a`` as a read-only array (a view if it is writeable): the one type of ``arr``."""
     if a.flags.writeable:
@@ -686,3 +710,4 @@ def warm_up() -> None:
         arr, keep, cv, zw, sv, aux, cost, adm, dist_t, 0.0, 0.0, -5.0, 0.0, 1.0, -0.2, 0.0,
         1.96, 49.0, 0.3, True, True, True, 1.0, 0.2, 0.1, 0.05, True,
     )  # fmt: skip
+    choose(cost, adm)

@@ -126,10 +126,13 @@ no admissible candidate the planner holds the current waypoint (``cost = inf``) 
 Implementation
 --------------
 :func:`step` runs the candidate x obstacle math (ring, pruning, field constants, stream
-differences, blocked test, cost, flow at ``p_c``, downstream filter) in the numba kernels of
+differences, blocked test, cost, flow at ``p_c``, downstream filter) and the final choice (the
+admissible count and the masked ``argmin``) in the numba kernels of
 :mod:`~guidance_service.planners._sf_kernels`: as ~130 small numpy calls it cost ~0.5-1.5 us of
 call overhead each. The vortex choice, the COLREGs rules, the notes and the tie-breaking stay in
-Python. The numpy functions here (:func:`build_field`, :func:`obstacle_stream`, ``_terms``,
+Python, on plain floats: one pass over the encounters (``_encounter_pass``) selects those that
+can act for both the vortex choice (:func:`~guidance_service.planners.vortex._choice_list`) and
+the rules. The numpy functions here (:func:`build_field`, :func:`obstacle_stream`, ``_terms``,
 ``_blocked``, ``_flow``, ``_reach_keep``, :func:`_step_reference`) are the reference the kernels
 are tested against (``tests/test_sf_kernels.py``); a daemon calls
 :func:`~guidance_service.planners._sf_kernels.warm_up` at start-up to compile them.
@@ -592,26 +595,30 @@ def _blocked(
     return hit.any(axis=1)
 
 
-class _Selection(NamedTuple):
-    """The encounters of one step that can act (a role or a risk), in order, through
-    ``encounter_index``: ``encounters``, their obstacles' positions ``index``, ``states`` and
-    ``speeds`` (``hypot(v_north, v_east)``), ``last`` = ``{position: the last encounter of that
-    obstacle}`` over *all* encounters (the by-id look-up of :func:`_strengths_for`)."""
+def _encounter_pass(
+    inp: PlannerInput,
+    params: StreamFunctionParams,
+    keep: np.ndarray,
+    sink: float,
+    course: float,
+    vortex: bool,
+    rules: bool,
+) -> tuple[np.ndarray, tuple[str, ...], list[tuple[Encounter, ObstacleState, float]], list[str]]:
+    """One pass over the encounters (``inp.obstacles`` an ObstacleArrays, ``encounter_index``
+    parallel to ``encounters``, no ``params.vortex`` overrides) for both the vortex choice and
+    the COLREGs rules: ``(cv, notes)`` of :func:`_strengths_for` (with ``vortex``, else zeros)
+    and ``(active, giving_way)`` of :func:`_active_encounters` (with ``rules``, else empty).
 
-    encounters: list[Encounter]
-    index: list[int]
-    states: list[ObstacleState]
-    speeds: list[float]
-    last: dict[int, Encounter]
-
-
-def _selection(
-    encounters: Sequence[Encounter], index: Sequence[int], obstacles: ObstacleArrays
-) -> _Selection | None:
-    """The one pass over the encounters that both the vortex choice and the COLREGs rules use
-    (None without a parallel ``encounter_index``)."""
-    if len(index) != len(encounters):
-        return None
+    Only encounters with a role or a risk can act. The vortex of a kept obstacle is chosen from
+    its last encounter (the by-id look-up of :func:`_strength_pairs`; ids are unique in valid
+    input), in obstacle order, by :func:`~guidance_service.planners.vortex._choice_list`; a
+    note per non-zero strength.
+    """
+    encounters = inp.encounters
+    index = inp.encounter_index
+    obstacles = inp.obstacles
+    n_keep = keep.shape[0]
+    cv = np.zeros(n_keep)
     none_role = Role.NONE
     chosen: list[Encounter] = []
     ks: list[int] = []
@@ -620,82 +627,58 @@ def _selection(
             chosen.append(e)
             ks.append(k)
     if not chosen:
-        return _Selection(chosen, ks, [], [], {})
-    states = obstacles.values[ks].tolist()
+        return cv, (), [], []
+    states = obstacles.values.take(ks, axis=0).tolist()  # ObstacleArrays.states
+    vortex = vortex and n_keep > 0
+    last = None
+    pos = None
+    if vortex:
+        if len(set(index)) < len(index):  # an obstacle with two encounters: the last one counts
+            last = dict(zip(index, encounters, strict=True))
+        if n_keep < len(obstacles):
+            pos = dict(zip(keep.tolist(), range(n_keep), strict=True))
+    none_sit, give_way = Situation.NONE, Role.GIVE_WAY
+    head_on, overtaking, crossing = Situation.HEAD_ON, Situation.OVERTAKING, Situation.CROSSING
+    static, suspend = params.static_speed_mps, params.suspend_cpa_m
     hypot = math.hypot
-    speeds = [hypot(st[2], st[3]) for st in states]
-    return _Selection(chosen, ks, states, speeds, dict(zip(index, encounters, strict=True)))
-
-
-def _selected_strengths(
-    sel: _Selection,
-    inp: PlannerInput,
-    params: StreamFunctionParams,
-    keep: np.ndarray,
-    sink: float,
-    course: float,
-) -> tuple[np.ndarray, tuple[str, ...]]:
-    """:func:`_strengths_for` (no overrides, ``encounter_index`` given) from the selection: the
-    kept obstacles whose last encounter acts, in obstacle order, chosen by
-    :func:`~guidance_service.planners.vortex._choice_list`; a note per non-zero strength."""
-    n_keep = keep.shape[0]
-    cv = np.zeros(n_keep)
-    if not n_keep or not sel.encounters:
-        return cv, ()
-    last = sel.last
-    if n_keep == len(inp.obstacles):
-        items = [
-            (k, k, e, st, sp)
-            for e, k, st, sp in zip(sel.encounters, sel.index, sel.states, sel.speeds, strict=True)
-            if last[k] is e
-        ]
-    else:
-        pos = dict(zip(keep.tolist(), range(n_keep), strict=True))
-        items = [
-            (k, pos[k], e, st, sp)
-            for e, k, st, sp in zip(sel.encounters, sel.index, sel.states, sel.speeds, strict=True)
-            if k in pos and last[k] is e
-        ]
+    items = []
+    active = []
+    giving_way = []
+    for e, k, st in zip(chosen, ks, states, strict=True):
+        speed = hypot(st[2], st[3])  # Obstacle.speed_mps
+        if rules:
+            sit = e.situation
+            if sit is not none_sit and speed >= static:
+                active.append((e, st, speed))
+                if (
+                    sit is head_on or sit is overtaking or (sit is crossing and e.role is give_way)
+                ) and e.cpa_m < suspend:
+                    giving_way.append(e.obstacle_id)
+        if vortex:
+            j = k if pos is None else pos.get(k, -1)
+            if 0 <= j < n_keep and (last is None or last[k] is e):
+                items.append((k, j, e, st, speed))
     if not items:
-        return cv, ()
+        return cv, (), active, giving_way
     if len(items) > 1:
         items.sort(key=_first)
-        if len({it[0] for it in items}) < len(items):  # one encounter object listed twice
+        if last is not None and len({it[0] for it in items}) < len(items):  # one object listed twice
             items = [it for j, it in enumerate(items) if not j or it[0] != items[j - 1][0]]
     choices = _choice_list(
         inp.own, course, [it[3] for it in items], [it[4] for it in items], [it[2] for it in items],
         params, inp.target, sink,
     )  # fmt: skip
-    ids = inp.obstacles.ids
-    notes_l = []
+    ids = obstacles.ids
+    notes = []
     for it, (c, why) in zip(items, choices, strict=True):
         cv[it[1]] = c
         if c != 0.0:
-            notes_l.append(f"vortex {ids[it[0]]}={c:+.3f} ({why})")
-    return cv, tuple(notes_l)
+            notes.append(f"vortex {ids[it[0]]}={c:+.3f} ({why})")
+    return cv, tuple(notes), active, giving_way
 
 
 def _first(item: tuple) -> int:
     return item[0]
-
-
-def _selected_active(
-    sel: _Selection, static_speed_mps: float, suspend_cpa_m: float
-) -> tuple[list[tuple[Encounter, ObstacleState, float]], list[str]]:
-    """:func:`_active_encounters` from the selection (acted on: a situation as well)."""
-    none_sit, give_way = Situation.NONE, Role.GIVE_WAY
-    head_on, overtaking, crossing = Situation.HEAD_ON, Situation.OVERTAKING, Situation.CROSSING
-    out = []
-    giving_way = []
-    for enc, state, speed in zip(sel.encounters, sel.states, sel.speeds, strict=True):
-        sit = enc.situation
-        if sit is not none_sit and speed >= static_speed_mps:
-            out.append((enc, state, speed))
-            if (
-                sit is head_on or sit is overtaking or (sit is crossing and enc.role is give_way)
-            ) and enc.cpa_m < suspend_cpa_m:
-                giving_way.append(enc.obstacle_id)
-    return out, giving_way
 
 
 def _strengths_for(
@@ -710,9 +693,7 @@ def _strengths_for(
     if not params.vortex and len(index) == len(encounters) and isinstance(obstacles, ObstacleArrays):
         # through encounter_index (the by-id look-up of _strength_pairs, ids being unique in
         # valid input): only obstacles with an encounter with a role or risk can have C_vi != 0
-        sel = _selection(encounters, index, obstacles)
-        assert sel is not None
-        return _selected_strengths(sel, inp, params, keep, sink, inp.own.course_rad)
+        return _encounter_pass(inp, params, keep, sink, inp.own.course_rad, True, False)[:2]
     choices = _strength_pairs(inp.own, obstacles, inp.encounters, params, inp.target, sink, idx)
     cv = np.array([c for c, _ in choices], dtype=float)
     ids = obstacles.ids if isinstance(obstacles, ObstacleArrays) else None
@@ -763,10 +744,12 @@ def _apply_rules(
     step_vec: np.ndarray,
     admissible: np.ndarray,
     course: float,
+    step_len: np.ndarray | None = None,
 ) -> tuple[np.ndarray, tuple[str, ...]]:
     """:func:`_colregs_rules` given the acted-on encounters and the give-way ids
     (:func:`_active_encounters`); the parameters are read once, Rule 17(b)
-    (:func:`~guidance_service.planners.vortex.stand_on_acts_radius`) is written out."""
+    (:func:`~guidance_service.planners.vortex.stand_on_acts_radius`) is written out.
+    ``step_len``: ``|step_vec|`` if known (the kernels' lengths equal numpy's ``abs``)."""
     if not active:
         return admissible, ()
     suspended = ""
@@ -824,7 +807,10 @@ def _apply_rules(
             re0 = origin_e - state[1]
             c0 = un * re0 - ue * rn0
             if reach < 0.0:
-                reach = float(np.abs(step_vec).max()) if step_vec.size else 0.0
+                if not step_vec.size:
+                    reach = 0.0
+                else:
+                    reach = float((np.abs(step_vec) if step_len is None else step_len).max())
             if abs(c0) > reach or c0 == 0.0 or c0 != c0:  # keeps every candidate
                 if not kept:
                     notes.append(f"{enc.obstacle_id}: {_bow_rule(sit)} would remove all candidates, skipped")
@@ -999,11 +985,15 @@ def step(inp: PlannerInput, params: StreamFunctionParams, variant: Variant = Var
     )  # fmt: skip
     sink = params.sink_at(abs(zc - zt))
     encounters = inp.encounters
-    sel = None
-    if encounters and variant != Variant.ORIGINAL and isinstance(obstacles, ObstacleArrays):
-        sel = _selection(encounters, inp.encounter_index, obstacles)
-    if sel is not None and not params.vortex:
-        cv, vnotes = _selected_strengths(sel, inp, params, keep, sink, course)
+    rules = variant == Variant.COLREGS and bool(encounters)
+    one_pass = (
+        rules
+        and not params.vortex
+        and len(inp.encounter_index) == len(encounters)
+        and isinstance(obstacles, ObstacleArrays)
+    )
+    if one_pass:
+        cv, vnotes, active, giving_way = _encounter_pass(inp, params, keep, sink, course, True, True)
     else:
         cv, vnotes = _strengths_for(inp, params, variant, keep, sink)
     notes = vnotes + notes
@@ -1022,22 +1012,20 @@ def step(inp: PlannerInput, params: StreamFunctionParams, variant: Variant = Var
     )  # fmt: skip
     if n_blocked:
         notes += (f"{n_blocked} candidates blocked by obstacles",)
-    if variant == Variant.COLREGS and encounters:
+    if rules:
         step_vec = sv_f.view(complex)[:, 0]
-        if sel is None:
-            admissible, snotes = _colregs_rules(inp, params, step_vec, admissible, course)
+        if one_pass:
+            admissible, snotes = _apply_rules(
+                active, giving_way, inp, params, step_vec, admissible, course, aux[0]
+            )
         else:
-            active, giving_way = _selected_active(sel, params.static_speed_mps, params.suspend_cpa_m)
-            admissible, snotes = _apply_rules(active, giving_way, inp, params, step_vec, admissible, course)
+            admissible, snotes = _colregs_rules(inp, params, step_vec, admissible, course)
         notes += snotes
-    n_adm = int(np.count_nonzero(admissible))
+    k, n_adm = _k.choose(cost, admissible)
     if n_adm == 0:
         return PlannerStep(
             inp.current_waypoint, False, math.inf, 0, True, (*notes, "no admissible candidate")
         )
-    if n_adm < m:
-        cost[~admissible] = np.inf
-    k = int(np.argmin(cost))
     nxt = (float(zw_f[k, 0]), float(zw_f[k, 1]))
 
     stuck = False

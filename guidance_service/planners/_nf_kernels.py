@@ -381,7 +381,8 @@ def next_sq(
     feat: np.ndarray, index: np.ndarray, rel: np.ndarray, dt: float, default_radius: float
 ) -> tuple[np.ndarray, bool]:
     """The rows' squared distances to the ``N`` obstacles of ``rel`` (:func:`prepare`) predicted
-    ``dt`` ahead, and whether the current node is inside one of them then."""
+    ``dt`` ahead (the bits of ``ring.feat4 @ cols``: dgemm's FMA chain, dgemv's order for one
+    obstacle), and whether the current node is inside one of them then."""
     m1 = index.shape[0]
     n = rel.shape[1] - 2
     c0 = np.empty(n)
@@ -405,6 +406,9 @@ def next_sq(
         a0 = feat[r, 0]
         a1 = feat[r, 1]
         a3 = feat[r, 3]
+        if n == 1:  # a (M, 4) @ (4, 1) product is OpenBLAS' dgemv: two partial sums
+            sq[i, 0] = (a0 * c0[0] + c2[0]) + (a1 * c1[0] + a3)
+            continue
         for j in range(n):
             sq[i, j] = _dot4(a0, a1, 1.0, a3, c0[j], c1[j], c2[j], 1.0)
     return sq, inside

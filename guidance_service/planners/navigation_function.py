@@ -91,6 +91,16 @@ in row-major order) and the current node are evaluated further, and the obstacle
 2 only see the obstacles that can come within their keep-out radius or R of own ship during the
 step (a per-obstacle distance bound from the node; the others cannot change a check). Neither
 changes a result: the other rows are never allowed and the other obstacles never block.
+
+Compiled part: with the default settings (``turn_rate_rps > 0``, ``swept_check``, ``step_dt_s >
+0``) the candidate x obstacle math of the step (turn angles, the squared distances of the
+product, the near bound, the turning clearance checks, the sums of log beta, ``logaddexp``, the
+cost and the argmin) runs in the numba kernels of
+:mod:`~guidance_service.planners._nf_kernels` (:func:`_step_compiled`): as ~130 small numpy
+calls it was dominated by their call overhead. numpy still takes the logs and the exponentials
+(so the same bits), the target check, the COLREGs rules and the delta U conditions stay in
+Python. The numpy step (:func:`_step_reference`, used for the other settings) and the numpy
+functions are the reference the kernels are tested against (``tests/test_nf_kernels.py``).
 """
 
 from __future__ import annotations
@@ -993,7 +1003,7 @@ def _step_compiled(
     if stuck:
         notes.append("no candidate improves on the current node (local minimum or saddle)")
     nxt = (float(rows.dn[best] + pc[0]), float(rows.de[best] + pc[1]))
-    return PlannerStep(nxt, False, float(f[best]), int(np.count_nonzero(allowed)), stuck, tuple(notes))
+    return PlannerStep(nxt, False, float(f[best]), np.count_nonzero(allowed), stuck, tuple(notes))
 
 
 def _step_reference(

@@ -1,0 +1,161 @@
+"""The compiled navigation-function step (guidance_service.planners._nf_kernels) against the numpy
+reference step (navigation_function._step_reference): floats to 1e-12 relative, flags, counts,
+notes and the chosen waypoint exactly."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from guidance_service.encounters.types import Encounter, Role, Side, Situation
+from guidance_service.planners import _nf_kernels as nfk
+from guidance_service.planners import navigation_function as nf
+from guidance_service.planners.base import PlannerInput, PlannerStep, Variant
+from guidance_service.world import Obstacle, OwnShip, Workspace
+from guidance_service.world.obstacles import ObstacleArrays
+
+_WS = Workspace()
+_PARAMS = nf.NavigationFunctionParams()
+_KINDS = [
+    (Situation.CROSSING, Role.GIVE_WAY),
+    (Situation.HEAD_ON, Role.GIVE_WAY),
+    (Situation.CROSSING, Role.STAND_ON),
+    (Situation.OVERTAKING, Role.GIVE_WAY),
+]
+
+
+def _both(
+    inp: PlannerInput, params: nf.NavigationFunctionParams, variant: Variant
+) -> tuple[PlannerStep, PlannerStep]:
+    cur = (float(inp.current_waypoint[0]), float(inp.current_waypoint[1]))
+    tgt = (float(inp.target[0]), float(inp.target[1]))
+    dt = float(inp.step_dt_s)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        got = nf._step_compiled(inp, params, variant, cur, tgt, dt)
+        want = nf._step_reference(inp, params, variant, cur, tgt, dt)
+    return got, want
+
+
+def _assert_same(got: PlannerStep, want: PlannerStep) -> None:
+    assert got.next_waypoint == want.next_waypoint
+    assert got.reached == want.reached
+    assert got.stuck == want.stuck
+    assert got.candidates == want.candidates
+    assert got.notes == want.notes
+    assert got.cost == pytest.approx(want.cost, rel=1e-12, abs=0.0)
+
+
+def _scene(rng: np.random.Generator, n: int, spread: float, moving: bool) -> list[Obstacle]:
+    out = []
+    for k in range(n):
+        v = rng.uniform(-0.3, 0.3, 2) if moving else (0.0, 0.0)
+        r = 0.0 if rng.random() < 0.2 else rng.uniform(0.2, 1.5)
+        pn, pe = rng.uniform(-spread, spread, 2)
+        out.append(Obstacle(f"o{k}", float(pn), float(pe), float(v[0]), float(v[1]), float(r)))
+    return out
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    n=st.sampled_from([0, 1, 2, 5, 17, 40, 130, 300]),
+    moving=st.booleans(),
+    arrays=st.booleans(),
+    variant=st.sampled_from([Variant.COLREGS, Variant.ORIGINAL]),
+    n_enc=st.integers(0, 4),
+)
+def test_compiled_step_equals_reference(
+    seed: int, n: int, moving: bool, arrays: bool, variant: Variant, n_enc: int
+) -> None:
+    rng = np.random.default_rng(seed)
+    cur = (float(rng.uniform(-9.5, 9.5)), float(rng.uniform(-9.5, 9.5)))
+    tgt = (float(rng.uniform(-9.5, 9.5)), float(rng.uniform(-9.5, 9.5)))
+    obs = _scene(rng, n, 6.0 if n < 40 else 12.0, moving)
+    for j in range(min(3, n)):  # some obstacles close to the node
+        o = obs[j]
+        obs[j] = Obstacle(o.id, cur[0] + rng.uniform(-2.5, 2.5), cur[1] + rng.uniform(-2.5, 2.5),
+                          o.velocity_north_mps, o.velocity_east_mps, o.radius_m)  # fmt: skip
+    encs = []
+    index = []
+    for j in range(min(n_enc, n)):
+        sit, role = _KINDS[j % 4]
+        o = obs[j]
+        d = math.dist(cur, (o.north_m, o.east_m))
+        encs.append(Encounter(o.id, sit, role, "", Side.AHEAD, d, 0.1 * (-1) ** j, 0.0, 0.0, 1.0, 5.0, True))
+        index.append(j)
+    own = OwnShip(cur[0], cur[1], float(rng.uniform(-math.pi, math.pi)), 0.2, 0.0)
+    inp = PlannerInput(
+        _WS, own, cur, tgt, ObstacleArrays.of(obs) if arrays else tuple(obs), tuple(encs), 0.0,
+        float(rng.uniform(0.5, 8.0)), tuple(index) if arrays else (),
+    )  # fmt: skip
+    _assert_same(*_both(inp, _PARAMS, variant))
+
+
+@pytest.mark.parametrize("variant", [Variant.COLREGS, Variant.ORIGINAL])
+def test_edge_cases(variant: Variant) -> None:
+    own = OwnShip(0.0, 0.0, 0.3, 0.2, 0.0)
+    cases = [
+        # own node inside an obstacle (the arrival point only for it)
+        [Obstacle("a", 0.2, -0.1, 0.1, 0.0, 1.0), Obstacle("b", 3.0, 1.0, 0.0, -0.1, 0.5)],
+        # a candidate exactly on a keep-out circle (r + clearance = 1.0, candidate (2.0, 0) at 1.0)
+        [Obstacle("c", 3.0, 0.0, 0.0, 0.0, 0.5)],
+        # zero velocities, point contacts (default radius), an obstacle on the target
+        [Obstacle("d", 1.0, 1.0, 0.0, 0.0, 0.0), Obstacle("e", -8.0, 0.0, 0.0, 0.0, 0.5)],
+        [],
+    ]
+    for obs in cases:
+        for tgt in ((-8.0, 0.0), (1.0, 0.5)):  # far; within range (the target check)
+            inp = PlannerInput(_WS, own, (0.0, 0.0), tgt, tuple(obs), step_dt_s=5.0)
+            _assert_same(*_both(inp, _PARAMS, variant))
+
+
+def test_settings_other_than_default_use_the_reference() -> None:
+    inp = PlannerInput(_WS, OwnShip(0.0, 0.0, 0.3, 0.2, 0.0), (0.0, 0.0), (-8.0, 0.0),
+                       (Obstacle("a", 2.0, 0.5, 0.1, 0.0, 0.5),), step_dt_s=0.0)  # fmt: skip
+    with np.errstate(divide="ignore", invalid="ignore"):
+        want = nf._step_reference(inp, _PARAMS, Variant.COLREGS, (0.0, 0.0), (-8.0, 0.0), 0.0)
+    assert nf.step(inp, _PARAMS) == want  # dt = 0: the numpy step
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n=st.sampled_from([0, 1, 3, 8, 50, 129, 400]))
+def test_log_u_equals_reference_potential(seed: int, n: int) -> None:
+    """log U at the rows (kernels: dgemm-order squared distances, numpy log, pairwise sums) vs the
+    plain-difference reference _log_u, away from obstacles (where the product's rounding is
+    ~1e-16 |q|^2)."""
+    rng = np.random.default_rng(seed)
+    rows = nf._rows(5, 0.2, 0.2, 4)
+    ring = rows.ring
+    rel = np.zeros((5, n + 2))
+    rel[0, :n] = rng.choice([-1.0, 1.0], n) * rng.uniform(1.5, 8.0, n)
+    rel[1, :n] = rng.uniform(-8.0, 8.0, n)
+    rel[4, :n] = rng.uniform(0.1, 0.4, n)
+    rel[:2, n] = rng.uniform(-9.0, 9.0, 2)  # target
+    rel[:2, n + 1] = rng.uniform(-1.0, 1.0, 2)  # workspace centre
+    r0 = 15.0
+    sq, *_ = nfk.prepare(ring.feat, rows.index, ring.di, ring.dj, rel, 50, 50, 100, 100, 1.0, 0.0, 1.0,
+                         0.1, 0.25, 0.5, 2.0, True, 1.5, 5.0, ring.reach_m, r0, True)  # fmt: skip
+    np.log(sq, out=sq)
+    lu = nfk.log_u(sq, n, np.empty(sq.shape[0]), True, 1.6)
+    want = nf._log_u(rows.dn, rows.de, tuple(rel[:2, n]), rel[0, :n], rel[1, :n], rel[4, :n] ** 2,
+                     tuple(rel[:2, n + 1]), r0, 1.6)  # fmt: skip
+    np.testing.assert_allclose(lu, want, rtol=1e-12, atol=1e-13)
+
+
+def test_pairwise_sum_matches_numpy() -> None:
+    rng = np.random.default_rng(3)
+    for n in (0, 1, 7, 8, 9, 127, 128, 129, 255, 256, 257, 1000, 1003, 5000):
+        a = rng.uniform(-1.0, 1.0, n)
+        assert nfk._pairwise(a, n) == np.add.reduce(a)
+        d2 = rng.uniform(0.1, 10.0, (3, n + 2))
+        want = np.log(d2[:, :n]).sum(axis=1)
+        got = [nfk._pairwise(np.log(d2[i]), n) for i in range(3)]
+        assert got == want.tolist()
+
+
+def test_warm_up_runs() -> None:
+    nfk.warm_up()

@@ -461,3 +461,37 @@ def test_sticky_label_ends_when_the_obstacle_stops():
     enc = assess_one(own, vessel("a", 8.0, 0.2, 180, 0.1))
     stopped = assess_one(own, vessel("a", 7.0, 0.2, 180, 0.0), previous=enc)
     assert (stopped.situation, stopped.role) == (Situation.NONE, Role.NONE)
+
+
+def test_overtaking_stays_overtaking_until_own_ship_is_past_and_clear_ahead_rule_13d():
+    # own ship (0.2 m/s, north) comes up from dead astern of a 0.06 m/s vessel: overtaking
+    enc = assess_one(own_ship(0.0, 0.0, 0, 0.2), vessel("a", 4.0, 0.0, 0, 0.06))
+    assert (enc.situation, enc.role, enc.rule) == (Situation.OVERTAKING, Role.GIVE_WAY, "Rule 13")
+    # a wide pass: abeam at 6 m, the range opening, own ship turning back towards the other's
+    # track - a fresh assessment calls it a crossing, Rule 13(d) keeps it an overtaking
+    other = vessel("a", 10.0, 0.0, 0, 0.06)
+    abeam = own_ship(10.2, -6.0, 45, 0.2)
+    fresh = assess_one(abeam, other)
+    assert fresh.situation is Situation.CROSSING
+    kept = assess_one(abeam, other, previous=enc)
+    assert kept.distance_m > P.overtaking_clear_m  # opening and far: the old rule released it here
+    assert (kept.situation, kept.role, kept.rule) == (Situation.OVERTAKING, Role.GIVE_WAY, "Rule 13")
+    # own ship ahead along the other's course, but by less than overtaking_clear_m: still kept
+    ahead = own_ship(14.0, -3.0, 0, 0.2)
+    kept = assess_one(ahead, other, previous=kept)
+    assert kept.tcpa_s < 0.0 and kept.distance_m > P.safety_distance_m
+    assert kept.situation is Situation.OVERTAKING
+    # finally past and clear: overtaking_clear_m ahead along its course and opening
+    clear = own_ship(16.0, -3.0, 0, 0.2)
+    done = assess_one(clear, other, previous=kept)
+    assert done.tcpa_s < 0.0
+    assert (done.situation, done.role) == (Situation.NONE, Role.NONE)
+
+
+def test_overtaken_stays_overtaken_until_the_other_is_past_and_clear_ahead():
+    enc = assess_one(own_ship(4.0, 0.0, 0, 0.06), vessel("a", 0.0, 0.0, 0, 0.2))
+    assert (enc.situation, enc.role) == (Situation.OVERTAKEN, Role.STAND_ON)
+    abeam = assess_one(own_ship(10.0, 0.0, 0, 0.06), vessel("a", 10.2, -6.0, 45, 0.2), previous=enc)
+    assert abeam.situation is Situation.OVERTAKEN
+    done = assess_one(own_ship(10.0, 0.0, 0, 0.06), vessel("a", 16.0, -3.0, 0, 0.2), previous=abeam)
+    assert (done.situation, done.role) == (Situation.NONE, Role.NONE)

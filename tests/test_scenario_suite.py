@@ -76,3 +76,31 @@ def test_original_nf_turns_to_port_in_the_head_on_of_scenario_2():
     run = _run("02_head_on", "nf-original")
     assert not run.collision, _why(run)
     assert any("to port" in e.reason for e in run.verdict.failures), _why(run)
+
+
+# Scenario 1 with the overtaken vessel moved by 0.1-0.2 m: before Rule 13(d) stickiness
+# (encounters/assessment.py) a wide pass released the overtaking abeam and the vessel, met again
+# as own ship turned for its target, was re-labelled a crossing in which own ship stood on - and
+# cut across its bow. (With the vessel's track through the target, east = 0, every path ends on
+# its course line less than 5 m ahead of it: not a planner fault, so not tested.)
+S1_SHIFTS = [(3.0, 0.4), (3.0, 0.6), (3.0, 0.7), (2.9, 0.5), (3.1, 0.5)]
+
+
+@cache
+def _shifted_run(position: tuple[float, float], method: str) -> ScenarioRun:
+    import tomllib
+
+    from guidance_service.sim.scenario import scenario_from_mapping
+
+    data = tomllib.loads(THESIS[0].read_text(encoding="utf-8"))
+    data["obstacles"][0]["position_m"] = list(position)
+    data["name"] = f"01_overtaking_at_{position[0]}_{position[1]}"
+    return run_scenario(scenario_from_mapping(data, "shifted"), method)
+
+
+@pytest.mark.parametrize("position", S1_SHIFTS)
+def test_overtaking_stays_compliant_when_the_overtaken_vessel_is_shifted(position):
+    for method in ("nf", "sf"):
+        run = _shifted_run(position, method)
+        assert run.reached and not run.collision, _why(run)
+        assert run.verdict.compliant, _why(run)

@@ -51,8 +51,16 @@ Memory (``previous``, the last encounter of the same obstacle id):
   i.e. it was labelled with risk), its situation, role and rule are kept - whatever the bearing
   does and even if the risk disappears because of the manoeuvre - until the vessels are past and
   clear: not closing (``tcpa_s <= 0``) and farther than ``d_s``. A navigator does not
-  re-classify mid-manoeuvre (cf. Rule 13(d)). Leaving the assessment range, or the obstacle
-  stopping, also ends it.
+  re-classify mid-manoeuvre. Leaving the assessment range, or the obstacle stopping, also ends it.
+* **Rule 13(d).** "Any subsequent alteration of the bearing between the two vessels shall not
+  make the overtaking vessel a crossing vessel ... until she is finally past and clear." An
+  established OVERTAKING encounter is kept, even when the range opens, until own ship is at
+  least ``overtaking_clear_m`` ahead of the other vessel along its course
+  (``distance cos(alpha) >= overtaking_clear_m``): a wide pass abeam opens the range long before
+  own ship is past. Likewise OVERTAKEN until the other vessel is that far ahead along own
+  heading (``distance cos(beta)``). Without this, a vessel overtaken abeam and then approached
+  again as own ship turned for its target was re-labelled a crossing in which own ship stands
+  on, and own ship cut across its bow.
 * **Hysteresis.** Otherwise, a previous non-NONE label is kept while the geometry stays within
   that label's sector widened by ``hysteresis_deg`` (for CROSSING: until the geometry is more
   than ``hysteresis_deg`` inside another sector); so a label does not flicker at a sector
@@ -109,6 +117,7 @@ class _Limits:
     range_m: float
     min_speed: float
     min_speed_sq: float
+    clear_m: float
 
 
 def _limits(p: EncounterParams, safety_margin_m: float = 0.0) -> _Limits:
@@ -122,6 +131,7 @@ def _limits(p: EncounterParams, safety_margin_m: float = 0.0) -> _Limits:
         p.assessment_range_m,
         p.min_speed_mps,
         p.min_speed_mps * p.min_speed_mps,
+        p.overtaking_clear_m,
     )
 
 
@@ -269,12 +279,13 @@ def _assess_all(
     own_course = course_rad(own_vn, own_ve) if moving else heading
     r = lim.range_m
     r2 = r * r
-    safety, horizon, sector, stern, min_speed_sq = (
+    safety, horizon, sector, stern, min_speed_sq, clear_m = (
         lim.safety_m,
         lim.horizon_s,
         lim.head_on,
         lim.stern,
         lim.min_speed_sq,
+        lim.clear_m,
     )
     out: list[Encounter] = []
     append = out.append
@@ -325,8 +336,13 @@ def _assess_all(
         rule = ""
         closing = tcpa > 0.0
         if ovn * ovn + ove * ove >= min_speed_sq and dist <= r:
-            if prev is not None and prev.role != _ROLE_NONE and (closing or dist <= d_safe):
-                situation, role, rule = prev.situation, prev.role, prev.rule  # sticky
+            if prev is not None and prev.role != _ROLE_NONE and (
+                closing
+                or dist <= d_safe
+                or (prev.situation is _OVERTAKING and dist * math.cos(alpha) < clear_m)
+                or (prev.situation is _OVERTAKEN and dist * math.cos(beta) < clear_m)
+            ):
+                situation, role, rule = prev.situation, prev.role, prev.rule  # sticky (Rule 13(d))
             elif closing:
                 situation = _classify(beta, alpha, dchi, lim, prev.situation if prev is not None else _NONE)
                 if risk:

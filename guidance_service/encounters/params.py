@@ -28,6 +28,10 @@ Distances and times (basin scale, not from the literature):
   obstacle is pruned (not assessed at all).
 * ``min_speed_mps`` = 0.02 m/s: a fifth of the obstacles' 0.1 m/s; slower means "not underway",
   i.e. a plain obstacle with no COLREGs role.
+* ``overtaking_clear_m`` = 5 m: Rule 13(d) "until she is finally past and clear"; the post-run
+  verdict calls a crossing of the overtaken vessel's course line closer ahead than this
+  (``VerdictParams.overtaking_cross_ahead_m``) a failure to keep clear, so the assessment keeps
+  the overtaking encounter (and the planners' rules for it) at least that long.
 """
 
 from __future__ import annotations
@@ -93,6 +97,14 @@ class EncounterParams:
         lo=0.0,
         unit="m/s",
         doc="an obstacle slower than this is not underway: situation NONE, no role",
+    )
+    overtaking_clear_m: float = field_spec(
+        5.0,
+        lo=0.0,
+        unit="m",
+        doc="Rule 13(d): an established overtaking ends only when the overtaking vessel is at least this "
+        "far ahead of the other along the other's course (and the range opens beyond the safety "
+        "distance); = the verdict's overtaking_cross_ahead_m",
     )
 
     def validate(self) -> None:

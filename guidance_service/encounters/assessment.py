@@ -336,11 +336,15 @@ def _assess_all(
         rule = ""
         closing = tcpa > 0.0
         if ovn * ovn + ove * ove >= min_speed_sq and dist <= r:
-            if prev is not None and prev.role != _ROLE_NONE and (
-                closing
-                or dist <= d_safe
-                or (prev.situation is _OVERTAKING and dist * math.cos(alpha) < clear_m)
-                or (prev.situation is _OVERTAKEN and dist * math.cos(beta) < clear_m)
+            if (
+                prev is not None
+                and prev.role != _ROLE_NONE
+                and (
+                    closing
+                    or dist <= d_safe
+                    or (prev.situation is _OVERTAKING and dist * math.cos(alpha) < clear_m)
+                    or (prev.situation is _OVERTAKEN and dist * math.cos(beta) < clear_m)
+                )
             ):
                 situation, role, rule = prev.situation, prev.role, prev.rule  # sticky (Rule 13(d))
             elif closing:

@@ -1,7 +1,14 @@
-"""Run every ``benchmarks/bench_*.py`` (or those whose name contains FILTER) and print medians."""
+"""Run every ``benchmarks/bench_*.py`` (or those whose name contains FILTER) and print medians.
+
+After each module has built its cases the objects alive so far are moved to the garbage
+collector's permanent generation (``gc.freeze()``), as ``guidance-service`` does after start-up:
+otherwise every full collection rescans the ~100,000 objects of numpy, scipy, numba and zenoh and
+adds its pause to whichever call it lands in (up to +90 % on the 50-obstacle planning step).
+"""
 
 from __future__ import annotations
 
+import gc
 import importlib
 import pkgutil
 import sys
@@ -25,7 +32,10 @@ def main(argv: list[str]) -> int:
             continue
         mod = importlib.import_module(f"benchmarks.{name}")
         results: dict[str, Result] = {}
-        for case in mod.cases():
+        cases = mod.cases()
+        gc.collect()
+        gc.freeze()  # as the daemon after start-up (module docstring)
+        for case in cases:
             res = run_case(case)
             results[case.name] = res
             target = f"<= {_fmt_us(case.target_us)}" if case.target_us is not None else ""

@@ -153,3 +153,17 @@ def test_planners_see_risk_with_the_margin_on_the_safety_distance():
     seen = assess(OWN, crosser, p.encounter)[0]
     assert seen.cpa_m == pytest.approx(3.0) and not seen.risk
     assert g.encounters["c"].risk
+
+
+def test_planner_warm_up_compiles_the_kernels_for_one_signature_each():
+    import numba
+
+    from guidance_service import planners
+    from guidance_service.planners import _nf_kernels, _sf_kernels
+
+    planners.warm_up()
+    for mod in (_nf_kernels, _sf_kernels):
+        kernels = [v for v in vars(mod).values() if isinstance(v, numba.core.registry.CPUDispatcher)]
+        compiled = [k for k in kernels if k.signatures]
+        assert compiled, mod.__name__
+        assert all(len(k.signatures) == 1 for k in compiled), mod.__name__

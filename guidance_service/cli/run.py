@@ -12,6 +12,7 @@ naming the key).
 from __future__ import annotations
 
 import argparse
+import gc
 import sys
 import time
 
@@ -48,6 +49,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     from guidance_service import planners
 
     planners.warm_up()  # compile the kernels now, not inside the first timed planner step
+    gc.collect()
+    gc.freeze()  # as the daemon: full collections need not rescan the libraries' objects
     runs = []
     ok = True
     for sc in scenarios:

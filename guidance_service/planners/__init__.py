@@ -11,6 +11,7 @@ from __future__ import annotations
 
 def warm_up() -> None:
     """Compile, or load from numba's cache, every planner kernel (call once at start-up)."""
-    from guidance_service.planners import _sf_kernels
+    from guidance_service.planners import _nf_kernels, _sf_kernels
 
+    _nf_kernels.warm_up()
     _sf_kernels.warm_up()

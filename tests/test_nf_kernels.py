@@ -159,3 +159,61 @@ def test_pairwise_sum_matches_numpy() -> None:
 
 def test_warm_up_runs() -> None:
     nfk.warm_up()
+
+
+_ALL_KINDS = [(s, r) for s in Situation for r in Role]
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.lists(
+        st.tuples(
+            st.sampled_from(_ALL_KINDS),
+            st.booleans(),  # risk
+            st.floats(-3.0, 3.0),  # cpa (negative: below every safety distance)
+            st.floats(-10.0, 40.0),  # tcpa
+            st.floats(-2.0, 2.0),  # relative bearing
+            st.floats(-6.0, 6.0),
+            st.floats(-6.0, 6.0),
+            st.sampled_from([0.0, 0.005, 0.1, -0.2]),
+            st.sampled_from([0.0, 0.1, -0.15]),
+            st.sampled_from([1.0, 2.0, 2.0, 5.0]),  # distance (ties)
+        ),
+        max_size=12,
+    ),
+    st.floats(-math.pi, math.pi),
+    st.sampled_from(["starboard", "either"]),
+    st.integers(0, 2**73 - 1),
+    st.sampled_from([0.0, 2.5, 5.0]),
+)
+def test_colregs_compiled_equals_filter_bits(encs, course, side, mask_bits, dt):
+    """The kernel of the COLREGs rules (navigation_function._colregs_compiled) against
+    colregs_filter_bits: the same allowed set and notes, for every situation/role, moving and
+    still obstacles, ties in the order, empty and full starting sets."""
+    from guidance_service.planners import colregs_filter as cf
+
+    cp = cf.ColregsFilterParams(overtaking_side=side)
+    rows = nf._rows(5, _WS.d_x, _WS.d_y, 4)
+    m1 = rows.dn.shape[0]
+    allowed = np.array([(mask_bits >> i) & 1 for i in range(m1)], dtype=bool)
+    allowed[-1] = False
+    obstacles = [Obstacle(f"o{j}", e[5], e[6], e[7], e[8], 0.5) for j, e in enumerate(encs)]
+    arrays = ObstacleArrays.of(obstacles)
+    encounters = tuple(
+        Encounter(f"o{j}", s, r, "", Side.AHEAD, e[9], e[4], 0.0, 0.0, e[2], e[3], e[1])
+        for j, e in enumerate(encs)
+        for s, r in (e[0],)
+    )
+    inp = PlannerInput(_WS, OwnShip(0.0, 0.0, course, 0.0, 0.0), (0.0, 0.0), (5.0, 0.0), arrays,
+                       encounters, 0.0, dt, tuple(range(len(encs))))  # fmt: skip
+    pc = (0.3, -0.2)
+    active, positions = cf.acted_on_positions(encounters, inp.encounter_index)
+    want_bits, want_notes = cf.colregs_filter_bits(
+        pc, rows.dn, rows.de, course, active, arrays.states(positions), dt, cp, cf._bits(allowed),
+        rows.ring.reach_sq_m,
+    )  # fmt: skip
+    got = allowed.copy()
+    notes: list[str] = []
+    nf._colregs_compiled(inp, arrays.values, pc, course, dt, cp, rows, got, notes)
+    assert notes == want_notes
+    assert np.array_equal(got, cf._unbits(want_bits, m1))

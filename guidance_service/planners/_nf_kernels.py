@@ -177,7 +177,7 @@ def prepare(
     reach: float,
     r0: float,
     has_r0: bool,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool, bool]:
     """The rows' checks and squared distances for one step (``_step_reference`` up to the logs).
 
     ``feat``, ``index``, ``di``, ``dj``: the ring features, the rows' ring positions (the current
@@ -186,8 +186,8 @@ def prepare(
     workspace centre (relative). Returns ``sq`` ``(M + 1, N + 2)``: the rows' squared distances to
     the obstacles and the target, and in the last column ``max(r0^2 - |c - p|^2, 0)`` (1 without
     ``r0``: ``log`` gives 0); ``free`` (in the grid and not blocked; the node row False); the
-    rows' conflict flags (all False without ``conflict``), ``|turn|``, ``|p - p_t|`` and whether
-    the node is inside an obstacle."""
+    rows' conflict flags (all False without ``conflict``), ``|turn|``, ``|p - p_t|``, whether
+    the node is inside an obstacle and whether any row is in conflict."""
     m1 = index.shape[0]
     n = rel.shape[1] - 2
     w = n + 2
@@ -256,7 +256,7 @@ def prepare(
             near[k] = j
             k += 1
     if k == 0:
-        return sq, free, in_conflict, turn, dist_t, pc_inside
+        return sq, free, in_conflict, turn, dist_t, pc_inside, False
     tcp = np.empty(k)
     w2 = np.empty(k)
     inside = np.empty(k, dtype=np.bool_)
@@ -330,7 +330,11 @@ def prepare(
             free[i] = False
         in_conflict[i] = conf
     free[m1 - 1] = False
-    return sq, free, in_conflict, turn, dist_t, pc_inside
+    any_conflict = False
+    for i in range(m1):
+        if in_conflict[i]:
+            any_conflict = True
+    return sq, free, in_conflict, turn, dist_t, pc_inside, any_conflict
 
 
 @_jit
@@ -415,18 +419,23 @@ def next_sq(
 
 
 @_jit
-def select(allowed: np.ndarray, f: np.ndarray, turn: np.ndarray, turn_weight: float) -> int:
+def select(
+    allowed: np.ndarray, f: np.ndarray, turn: np.ndarray, turn_weight: float
+) -> tuple[int, int, float]:
     """``argmin`` of ``f + turn_weight turn`` (``f`` alone at weight 0) over the allowed rows (the
-    first on ties; 0 when none is finite, as numpy's argmin of all inf)."""
+    first on ties; 0 when none is finite, as numpy's argmin of all inf), the number of allowed
+    rows and ``f`` there."""
     best = 0
     low = math.inf
+    count = 0
     for i in range(f.shape[0]):
         if allowed[i]:
+            count += 1
             v = f[i] + turn_weight * turn[i] if turn_weight > 0.0 else f[i]
             if v < low:
                 low = v
                 best = i
-    return best
+    return best, count, f[best]
 
 
 def warm_up() -> None:
@@ -438,7 +447,7 @@ def warm_up() -> None:
     ring = rows.ring
     rel = np.array([[2.0, 0.5, 3.0, 0.0], [0.0, 1.5, 3.0, 0.0], [0.1, 0.0, 0.0, 0.0],
                     [0.0, -0.1, 0.0, 0.0], [0.5, 0.0, 0.0, 0.0]])  # fmt: skip
-    sq, free, _conflict, turn, dist_t, _inside = prepare(
+    sq, free, _conflict, turn, dist_t, _inside, _any = prepare(
         ring.feat, rows.index, ring.di, ring.dj, rel, 1, 1, 2, 2, 1.0, 0.0, 1.0, 0.5, 0.25, 0.5,
         2.0, True, 1.5, 5.0, 1.5, 10.0, True,
     )  # fmt: skip
@@ -450,3 +459,205 @@ def warm_up() -> None:
     np.log(sq_n, out=sq_n)
     log_u(sq_n, 2, base, False, 1.6)
     select(free | True, f, turn, 0.03)
+    values = np.array([[1.0, 0.5, -0.1, 0.0, 0.5], [2.0, -1.0, 0.0, 0.1, 0.5]])
+    values.flags.writeable = False  # as ObstacleArrays.values
+    enc = np.array([[1.0, 5.0, 2.0, 1.0, 0.1, 0.0], [3.0, 3.0, 2.5, 3.0, -0.1, 1.0]])
+    colregs_rules(ring.feat, rows.index, free, enc, values, 0.0, 0.0, 1.0, 0.0, 1.0, 1.5, 0.01, 2.5,
+                  20.0, 0.99, True)  # fmt: skip
+
+
+#: :func:`colregs_rules` event codes: the two notes, then the rules (their names in
+#: ``navigation_function._RULE_NAMES``)
+ACTS, SUSPENDED, R14_LOS, R15_LOS, R15_BOW, R13_BOW, R13_LOS, R17C_PORT, R17A_CONE = range(9)
+
+
+@_jit
+def colregs_rules(
+    feat: np.ndarray,
+    index: np.ndarray,
+    allowed: np.ndarray,
+    enc: np.ndarray,
+    values: np.ndarray,
+    o_n0: float,
+    o_e0: float,
+    cos_c: float,
+    sin_c: float,
+    horizon: float,
+    reach: float,
+    min_speed: float,
+    safety: float,
+    act_tcpa: float,
+    cone_limit: float,
+    los_overtaking: bool,
+) -> tuple[int, np.ndarray, int]:
+    """``colregs_filter.colregs_filter_bits`` for the rows ``index`` of the ring features
+    ``feat`` (candidates ``(dn, de) = feat[r, 0:2]``, ``|offset| = feat[r, 6]``): the acted-on
+    encounters as rows of ``enc`` (kind: 0 head-on, 1 crossing give-way, 2 overtaking, 3
+    stand-on, 4 no rule; TCPA, distance, CPA, relative bearing, the obstacle's row in
+    ``values``, the ``(N, 5)`` ObstacleArrays table), applied most urgent first (a stable sort on
+    the same keys), each rule that would empty ``allowed`` skipped. ``allowed`` is narrowed in
+    place; returns the number kept and the events ``(encounter row, code, value)`` that make
+    notes (``value``: candidates removed, or -1 when skipped), in order, and their count. The
+    same arithmetic element by element; ``math.hypot`` (speed, line-of-sight length) is libm's
+    here, Python's there (equal or 1 ulp apart)."""
+    n = index.shape[0]
+    k = enc.shape[0]
+    kept = 0
+    for r in range(n):
+        if allowed[r]:
+            kept += 1
+    events = np.zeros((3 * k + 1, 3), dtype=np.int64)
+    ne = 0
+    # the order: (stand-on, TCPA (past: inf), distance), stable (insertion sort, Python's tuple <)
+    order = np.arange(k)
+    tk = np.empty(k)
+    for i in range(k):
+        tk[i] = enc[i, 1] if enc[i, 1] >= 0.0 else math.inf
+    for a in range(1, k):
+        x = order[a]
+        b = a - 1
+        while b >= 0:
+            y = order[b]
+            sx = 1 if enc[x, 0] == 3.0 else 0
+            sy = 1 if enc[y, 0] == 3.0 else 0
+            if sx != sy:
+                lt = sx < sy
+            elif tk[x] != tk[y]:
+                lt = tk[x] < tk[y]
+            elif enc[x, 2] != enc[y, 2]:
+                lt = enc[x, 2] < enc[y, 2]
+            else:
+                lt = False
+            if not lt:
+                break
+            order[b + 1] = y
+            b -= 1
+        order[b + 1] = x
+    giving_way = False
+    for i in range(k):
+        if enc[i, 0] <= 2.0 and enc[i, 3] < safety:
+            giving_way = True
+    rule = np.empty(n, dtype=np.bool_)
+    plan = np.empty(3, dtype=np.int64)
+    for a in range(k):
+        i = order[a]
+        kind = enc[i, 0]
+        st = values[int(enc[i, 5])]
+        o_n = st[0]
+        o_e = st[1]
+        o_vn = st[2]
+        o_ve = st[3]
+        los_n = (o_n + o_vn * horizon) - o_n0
+        los_e = (o_e + o_ve * horizon) - o_e0
+        forward = los_n * cos_c + los_e * sin_c > 0.0
+        np_ = 0  # the rules of this encounter, in order
+        if kind == 0.0:
+            if forward:
+                plan[0] = R14_LOS
+                np_ = 1
+        elif kind == 1.0:
+            if forward:
+                plan[np_] = R15_LOS
+                np_ += 1
+            if math.hypot(o_vn, o_ve) >= min_speed:
+                plan[np_] = R15_BOW
+                np_ += 1
+        elif kind == 2.0:
+            if math.hypot(o_vn, o_ve) >= min_speed:
+                plan[np_] = R13_BOW
+                np_ += 1
+            if forward and los_overtaking:
+                plan[np_] = R13_LOS
+                np_ += 1
+        elif kind == 3.0:
+            if enc[i, 3] < safety and 0.0 <= enc[i, 1] <= act_tcpa:  # Rule 17(b)
+                events[ne, 0] = i
+                events[ne, 1] = ACTS
+                ne += 1
+                if enc[i, 4] < 0.0:
+                    plan[0] = R17C_PORT
+                    np_ = 1
+            elif giving_way:
+                events[ne, 0] = i
+                events[ne, 1] = SUSPENDED
+                ne += 1
+            else:
+                plan[0] = R17A_CONE
+                np_ = 1
+        for p in range(np_):
+            code = plan[p]
+            if code == R14_LOS or code == R15_LOS or code == R13_LOS:  # noqa: SIM109 (numba)
+                thr = 1e-9 * math.hypot(los_n, los_e)
+                for r in range(n):
+                    q = index[r]
+                    rule[r] = los_n * feat[q, 1] - los_e * feat[q, 0] > thr
+            elif code == R15_BOW or code == R13_BOW:  # noqa: SIM109
+                speed = math.hypot(o_vn, o_ve)
+                un = o_vn / speed
+                ue = o_ve / speed
+                rn0 = o_n0 - o_n
+                re0 = o_e0 - o_e
+                c0 = un * re0 - ue * rn0
+                if abs(c0) > reach or not (c0 > 0.0 or c0 < 0.0):  # keeps every candidate
+                    if not kept:
+                        events[ne, 0] = i
+                        events[ne, 1] = code
+                        events[ne, 2] = -1
+                        ne += 1
+                    continue
+                sign = 1.0 if c0 > 0.0 else -1.0
+                for r in range(n):
+                    q = index[r]
+                    dn = feat[q, 0]
+                    de = feat[q, 1]
+                    c1 = c0 + (un * de - ue * dn)
+                    removed = False
+                    if c1 * sign <= 0.0:
+                        s = c0 / (c0 - c1)
+                        if s < 0.0:
+                            s = 0.0
+                        if s > 1.0:
+                            s = 1.0
+                        along = un * (rn0 + s * dn) + ue * (re0 + s * de) - s * speed * horizon
+                        removed = along > 0.0
+                    rule[r] = not removed
+            elif code == R17C_PORT:
+                for r in range(n):
+                    q = index[r]
+                    rule[r] = cos_c * feat[q, 1] - sin_c * feat[q, 0] >= -1e-9 * feat[q, 6]
+            else:  # Rule 17(a): the cone, widened to the best-aligned allowed candidate
+                lim = cone_limit
+                mx = -math.inf
+                for r in range(n):
+                    if allowed[r]:
+                        q = index[r]
+                        length = feat[q, 6]
+                        c = (cos_c * feat[q, 0] + sin_c * feat[q, 1]) / (length if length > 0.0 else 1.0)
+                        if c > mx:
+                            mx = c
+                if kept and mx < lim:
+                    lim = mx
+                for r in range(n):
+                    q = index[r]
+                    length = feat[q, 6]
+                    c = (cos_c * feat[q, 0] + sin_c * feat[q, 1]) / (length if length > 0.0 else 1.0)
+                    rule[r] = c >= lim - 1e-12
+            cnt = 0
+            for r in range(n):
+                if allowed[r] and rule[r]:
+                    cnt += 1
+            if not cnt:
+                events[ne, 0] = i
+                events[ne, 1] = code
+                events[ne, 2] = -1
+                ne += 1
+                continue
+            if cnt < kept:
+                events[ne, 0] = i
+                events[ne, 1] = code
+                events[ne, 2] = kept - cnt
+                ne += 1
+            for r in range(n):
+                allowed[r] = allowed[r] and rule[r]
+            kept = cnt
+    return kept, events, ne

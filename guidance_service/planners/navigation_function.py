@@ -97,10 +97,16 @@ Compiled part: with the default settings (``turn_rate_rps > 0``, ``swept_check``
 product, the near bound, the turning clearance checks, the sums of log beta, ``logaddexp``, the
 cost and the argmin) runs in the numba kernels of
 :mod:`~guidance_service.planners._nf_kernels` (:func:`_step_compiled`): as ~130 small numpy
-calls it was dominated by their call overhead. numpy still takes the logs and the exponentials
-(so the same bits), the target check, the COLREGs rules and the delta U conditions stay in
-Python. The numpy step (:func:`_step_reference`, used for the other settings) and the numpy
-functions are the reference the kernels are tested against (``tests/test_nf_kernels.py``).
+calls it was dominated by their call overhead. With the encounters' obstacles given by
+``PlannerInput.encounter_index`` into :class:`ObstacleArrays`, the COLREGs rules of
+``colregs_filter_bits`` (rule order, line-of-sight, not-ahead-of-bow, port and cone masks and
+the narrowing) run in one kernel too (:func:`_colregs_compiled`; Python only gathers the
+acted-on encounters and writes the notes). numpy still takes the logs and the exponentials (so
+the same bits); the target check and the delta U conditions stay in Python. The numpy step
+(:func:`_step_reference`, used for the other settings), ``colregs_filter_bits`` and the numpy
+functions are the reference the kernels are tested against (``tests/test_nf_kernels.py``;
+``math.hypot`` in the rules kernel is libm's, Python's in ``colregs_filter_bits``: equal or one
+ulp apart, which can only move a mask threshold by that ulp).
 """
 
 from __future__ import annotations
@@ -112,6 +118,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from guidance_service.encounters.types import Encounter, Role, Situation
 from guidance_service.params.schema import ParamError, field_spec
 from guidance_service.planners import _nf_kernels as _nfk
 from guidance_service.planners.base import PlannerInput, PlannerStep, Variant, encounter_states
@@ -566,6 +573,8 @@ class _Rows:
     safe_len: np.ndarray
     origin: np.ndarray  # only the last row
     runs: tuple[tuple[int, int], ...]  # ``index`` as runs of consecutive ring rows [a, b)
+    dn_list: tuple[float, ...]  # ``dn`` and ``de`` as Python floats
+    de_list: tuple[float, ...]
 
 
 @lru_cache(maxsize=32)
@@ -584,6 +593,8 @@ def _rows(n_r: int, d_x: float, d_y: float, min_step_cells: int) -> _Rows:
             for a in (ring.di, ring.dj, ring.dn, ring.de, ring.feat[:, 6], ring.safe_len, ring.origin)
         ),
         tuple((int(index[a]), int(index[b - 1]) + 1) for a, b in zip(starts, ends, strict=True)),
+        tuple(ring.dn[index].tolist()),
+        tuple(ring.de[index].tolist()),
     )
     for a in (index, rows.di, rows.dj, rows.dn, rows.de, rows.length, rows.safe_len, rows.origin):
         a.flags.writeable = False
@@ -960,7 +971,7 @@ def _step_compiled(
     else:
         r0 = boundary_radius_m(ws, params)
     colregs = variant is Variant.COLREGS
-    sq, free, in_conflict, turn, dist_t, pc_inside = _nfk.prepare(
+    sq, free, in_conflict, turn, dist_t, pc_inside, any_conflict = _nfk.prepare(
         ring.feat, rows.index, ring.di, ring.dj, rel, i0, j0, nx, ny, math.cos(course), math.sin(course),
         dt, tau, params.turn_rate_rps, params.clearance_m, params.conflict_range_m, colregs,
         params.obstacle_radius_m, max(dt, ring.reach_m * tau + math.pi / params.turn_rate_rps),
@@ -980,18 +991,17 @@ def _step_compiled(
         if inp.encounters:
             obstacles = inp.obstacles
             if len(inp.encounter_index) == len(inp.encounters) and isinstance(obstacles, ObstacleArrays):
-                active, positions = acted_on_positions(inp.encounters, inp.encounter_index)
-                states = obstacles.states(positions)
+                _colregs_compiled(inp, obstacles.values, pc, course, dt, params.colregs, rows, allowed, notes)
             else:
                 active, states = encounter_states(inp, acted_on)
-            if active:
-                bits, rule_notes = colregs_filter_bits(
-                    pc, rows.dn, rows.de, course, active, states, dt, params.colregs, _bits(allowed),
-                    ring.reach_sq_m,
-                )  # fmt: skip
-                allowed = _unbits(bits, m + 1)
-                notes.extend(rule_notes)
-        if np.count_nonzero(in_conflict):
+                if active:
+                    bits, rule_notes = colregs_filter_bits(
+                        pc, rows.dn, rows.de, course, active, states, dt, params.colregs, _bits(allowed),
+                        ring.reach_sq_m,
+                    )  # fmt: skip
+                    allowed = _unbits(bits, m + 1)
+                    notes.extend(rule_notes)
+        if any_conflict:
             sq_n, inside_n = _nfk.next_sq(ring.feat, rows.index, rel, dt, params.obstacle_radius_m)
             np.log(sq_n, out=sq_n)
             lu_next = _nfk.log_u(sq_n, n_obs, base, False, params.kappa)
@@ -999,11 +1009,106 @@ def _step_compiled(
                 lu_next[m] = 0.0
             allowed = _delta_u_rules(lu_cur, lu_next, in_conflict, allowed, notes)
 
-    best = _nfk.select(allowed, f, turn, params.turn_weight)
+    best, count, f_best = _nfk.select(allowed, f, turn, params.turn_weight)
     if stuck:
         notes.append("no candidate improves on the current node (local minimum or saddle)")
-    nxt = (float(rows.dn[best] + pc[0]), float(rows.de[best] + pc[1]))
-    return PlannerStep(nxt, False, float(f[best]), np.count_nonzero(allowed), stuck, tuple(notes))
+    return PlannerStep(
+        (rows.dn_list[best] + pc[0], rows.de_list[best] + pc[1]), False, f_best, count, stuck, tuple(notes)
+    )
+
+
+#: the notes of :func:`_nfk.colregs_rules`' rule codes (as ``colregs_filter_bits`` writes them)
+_RULE_NAMES = {
+    _nfk.R14_LOS: "Rule 14 starboard of line of sight",
+    _nfk.R15_LOS: "Rule 15 starboard of line of sight",
+    _nfk.R15_BOW: "Rule 15 not ahead of bow",
+    _nfk.R13_BOW: "Rule 13 not ahead of bow",
+    _nfk.R13_LOS: "Rule 13 starboard of line of sight",
+    _nfk.R17C_PORT: "Rule 17(c) no port turn",
+    _nfk.R17A_CONE: "Rule 17(a) keep course",
+}
+
+
+def _encounter_kinds() -> dict[tuple[Situation, Role], int]:
+    """``(situation, role)`` -> the rule kind of :func:`_nfk.colregs_rules` (0 head-on, 1 crossing
+    give-way, 2 overtaking, 3 stand-on, 4 none), the branches of ``colregs_filter_bits``."""
+    out = {}
+    for sit in Situation:
+        for role in Role:
+            if sit is Situation.HEAD_ON:
+                kind = 0
+            elif sit is Situation.CROSSING and role is Role.GIVE_WAY:
+                kind = 1
+            elif sit is Situation.OVERTAKING:
+                kind = 2
+            elif sit is Situation.OVERTAKEN or (sit is Situation.CROSSING and role is Role.STAND_ON):
+                kind = 3
+            else:
+                kind = 4
+            out[sit, role] = kind
+    return out
+
+
+_KINDS = _encounter_kinds()
+_SIT_NONE = Situation.NONE
+_ROLE_NONE = Role.NONE
+
+
+def _colregs_compiled(
+    inp: PlannerInput,
+    values: np.ndarray,
+    pc: tuple[float, float],
+    course: float,
+    dt: float,
+    cp: ColregsFilterParams,
+    rows: _Rows,
+    allowed: np.ndarray,
+    notes: list[str],
+) -> None:
+    """``colregs_filter_bits`` over the acted-on encounters (:func:`acted_on`) whose obstacles
+    are the rows ``inp.encounter_index`` of ``values`` (``ObstacleArrays.values``), in the kernel
+    :func:`_nfk.colregs_rules`: ``allowed`` narrowed in place, the notes appended (the same
+    rules, order and notes)."""
+    kinds = _KINDS
+    flat: list[float] = []
+    active: list[Encounter] = []
+    for e, k in zip(inp.encounters, inp.encounter_index, strict=True):
+        sit = e.situation
+        if sit is not _SIT_NONE:
+            role = e.role
+            if role is not _ROLE_NONE or e.risk:  # acted_on(e)
+                active.append(e)
+                flat += (kinds[sit, role], e.tcpa_s, e.distance_m, e.cpa_m, e.relative_bearing_rad, k)
+    if not active:
+        return
+    if not values.flags.c_contiguous:  # the one signature: C-contiguous, read-only
+        values = np.ascontiguousarray(values)
+        values.flags.writeable = False
+    _, events, ne = _nfk.colregs_rules(
+        rows.ring.feat, rows.index, allowed, np.array(flat).reshape(len(active), 6), values, pc[0], pc[1],
+        math.cos(course), math.sin(course), dt, rows.ring.reach_sq_m, max(cp.min_course_speed_mps, 1e-9),
+        cp.safety_cpa_m, cp.stand_on_act_tcpa_s, math.cos(cp.stand_on_half_angle_rad),
+        cp.overtaking_side == "starboard",
+    )  # fmt: skip
+    if not ne:
+        return
+    names = _RULE_NAMES
+    giving: str | None = None
+    for i, code, value in events[:ne].tolist():
+        oid = active[i].obstacle_id
+        if code == _nfk.ACTS:
+            notes.append(f"{oid}: Rule 17(b) stand-on acts (cpa {active[i].cpa_m:.2f} m)")
+        elif code == _nfk.SUSPENDED:
+            if giving is None:
+                safety = cp.safety_cpa_m
+                giving = ", ".join(
+                    e.obstacle_id for e in active if kinds[e.situation, e.role] <= 2 and e.cpa_m < safety
+                )
+            notes.append(f"{oid}: Rule 17(a) suspended, giving way to {giving}")
+        elif value < 0:
+            notes.append(f"{oid}: {names[code]} would remove all candidates, skipped")
+        else:
+            notes.append(f"{oid}: {names[code]} removed {value}")
 
 
 def _step_reference(

@@ -150,10 +150,10 @@ def test_pairwise_sum_matches_numpy() -> None:
     rng = np.random.default_rng(3)
     for n in (0, 1, 7, 8, 9, 127, 128, 129, 255, 256, 257, 1000, 1003, 5000):
         a = rng.uniform(-1.0, 1.0, n)
-        assert nfk._pairwise(a, n) == np.add.reduce(a)
+        assert nfk.pairwise(a, n) == np.add.reduce(a)
         d2 = rng.uniform(0.1, 10.0, (3, n + 2))
         want = np.log(d2[:, :n]).sum(axis=1)
-        got = [nfk._pairwise(np.log(d2[i]), n) for i in range(3)]
+        got = [nfk.pairwise(np.log(d2[i]), n) for i in range(3)]
         assert got == want.tolist()
 
 

@@ -36,108 +36,19 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
-from llvmlite import ir
-from numba.core import cgutils, types
-from numba.extending import intrinsic
 
-_jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+from guidance_service.planners._kernel_math import JIT, pairwise
+from guidance_service.planners._kernel_math import fma as _fma
+
+_jit = JIT
 _LOGE2 = 0.693147180559945309417232121458176568
-
-
-@intrinsic
-def _fma(typingctx, a, b, c):
-    """``a b + c`` with one rounding (``llvm.fma.f64``), as OpenBLAS' dgemm kernels use it."""
-    sig = types.float64(types.float64, types.float64, types.float64)
-
-    def codegen(context, builder, signature, args):
-        d = ir.DoubleType()
-        fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(d, [d, d, d]), "llvm.fma.f64")
-        return builder.call(fn, args)
-
-    return sig, codegen
 
 
 @_jit
 def _dot4(a0: float, a1: float, a2: float, a3: float, b0: float, b1: float, b2: float, b3: float) -> float:
     """One element of a ``(M, 4) @ (4, N)`` product as OpenBLAS' dgemm computes it (N >= 2)."""
     return _fma(a3, b3, _fma(a2, b2, _fma(a1, b1, a0 * b0)))
-
-
-@_jit
-def _pairwise_block(a: np.ndarray, n: int) -> float:
-    """numpy's pairwise summation of ``a[:n]`` for ``n <= 128`` (8 accumulators)."""
-    if n < 8:
-        res = 0.0
-        for i in range(n):
-            res += a[i]
-        return res
-    r0 = a[0]
-    r1 = a[1]
-    r2 = a[2]
-    r3 = a[3]
-    r4 = a[4]
-    r5 = a[5]
-    r6 = a[6]
-    r7 = a[7]
-    i = 8
-    end = n - (n % 8)
-    while i < end:
-        r0 += a[i]
-        r1 += a[i + 1]
-        r2 += a[i + 2]
-        r3 += a[i + 3]
-        r4 += a[i + 4]
-        r5 += a[i + 5]
-        r6 += a[i + 6]
-        r7 += a[i + 7]
-        i += 8
-    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
-    while i < n:
-        res += a[i]
-        i += 1
-    return res
-
-
-@_jit
-def _pairwise(a: np.ndarray, n: int) -> float:
-    """``np.add.reduce(a[:n])``: numpy's pairwise summation (blocks of <= 128 added as a tree,
-    split at ``n // 2`` rounded down to a multiple of 8), without recursion."""
-    if n <= 128:
-        return 0.0 + _pairwise_block(a, n)
-    los = np.empty(64, dtype=np.int64)
-    ns = np.empty(64, dtype=np.int64)
-    phase = np.zeros(64, dtype=np.int64)
-    left = np.empty(64)
-    top = 0
-    los[0] = 0
-    ns[0] = n
-    while True:
-        lo = los[top]
-        nn = ns[top]
-        if nn > 128:  # descend into the left half
-            phase[top] = 1
-            h = nn // 2
-            h -= h % 8
-            los[top + 1] = lo
-            ns[top + 1] = h
-            top += 1
-            continue
-        ret = _pairwise_block(a[lo:], nn)
-        top -= 1
-        while top >= 0 and phase[top] == 2:  # right half done: combine, go up
-            ret = left[top] + ret
-            top -= 1
-        if top < 0:
-            return 0.0 + ret
-        left[top] = ret  # left half done: the right half next
-        phase[top] = 2
-        h = ns[top] // 2
-        h -= h % 8
-        los[top + 1] = los[top] + h
-        ns[top + 1] = ns[top] - h
-        top += 1
 
 
 @_jit
@@ -351,7 +262,7 @@ def log_u(logsq: np.ndarray, n: int, base: np.ndarray, with_terms: bool, kappa: 
         row = logsq[i]
         if with_terms:
             base[i] = row[n + 1] - kappa * row[n]
-        out[i] = _logaddexp0(_pairwise(row, n) + base[i]) / -kappa
+        out[i] = _logaddexp0(pairwise(row, n) + base[i]) / -kappa
     return out
 
 

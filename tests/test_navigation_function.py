@@ -881,3 +881,16 @@ def test_batched_colregs_rules_equal_the_single_rules():
         assert np.array_equal(~row, cf._not_ahead_of_bow_state(origin, dn, de, state, speed, 5.0, 2.0))
     one = cf._ahead_of_bow_rows(bows[:1], dn, de, 5.0)  # the plain-float path
     assert np.array_equal(one, removed[:1])
+
+
+@given(
+    st.floats(-30.0, 30.0, allow_nan=False),
+    st.floats(-30.0, 30.0, allow_nan=False),
+    st.sampled_from([((20.0, 20.0), (100, 100)), ((12.0, 30.0), (37, 90)), ((5.0, 5.0), (7, 3))]),
+)
+def test_workspace_snap_is_nearest_node_and_node_bit_for_bit(north, east, grid):
+    from guidance_service.world import Workspace
+
+    ws = Workspace(size_m=grid[0], cells=grid[1], center_m=(1.5, -2.0))
+    i, j = ws.nearest_node(north, east)
+    assert ws.snap(north, east) == (i, j, *ws.node(i, j))

@@ -952,12 +952,8 @@ def step(inp: PlannerInput, params: StreamFunctionParams, variant: Variant = Var
     arr = _k.readonly(obstacle_arrays(obstacles)) if n_obs else _NO_OBSTACLES
 
     # candidate ring around the snapped current waypoint (5.26)
-    north_min = ws.center_m[0] - 0.5 * size_x  # Workspace.nearest_node and node
-    east_min = ws.center_m[1] - 0.5 * size_y
-    ic = min(max(round((xc - north_min) / dx), 0), cells_x)
-    jc = min(max(round((yc - east_min) / dy), 0), cells_y)
+    ic, jc, node_n, node_e = ws.snap(xc, yc)
     off = _ring_points(n_r, dx, dy)
-    node_n, node_e = north_min + ic * dx, east_min + jc * dy
     notes: tuple[str, ...] = ()
     if ic < n_r or jc < n_r or ic + n_r > cells_x or jc + n_r > cells_y:
         di, dj = ring_offsets(n_r)
@@ -1094,12 +1090,9 @@ def _step_reference(
         return PlannerStep((xt, yt), True, 0.0, 1, False, ("(5.27): target within n_r",))
 
     # candidate ring around the snapped current waypoint (5.26)
-    north_min = ws.center_m[0] - 0.5 * size_x  # Workspace.nearest_node and node
-    east_min = ws.center_m[1] - 0.5 * size_y
-    ic = min(max(round((xc - north_min) / dx), 0), cells_x)
-    jc = min(max(round((yc - east_min) / dy), 0), cells_y)
+    ic, jc, node_n, node_e = ws.snap(xc, yc)
     di, dj, off = _ring_geometry(n_r, dx, dy)
-    z_node = complex(north_min + ic * dx, east_min + jc * dy)
+    z_node = complex(node_n, node_e)
     z_all = off + z_node  # the ring and, last, the current waypoint
     z_all[-1] = zc
     zw = z_all[:-1]

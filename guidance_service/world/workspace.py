@@ -57,6 +57,17 @@ class Workspace:
         """NED position of grid node ``(i, j)`` (i along north, j along east)."""
         return (self.north_min_m + i * self.d_x, self.east_min_m + j * self.d_y)
 
+    def snap(self, north_m: float, east_m: float) -> tuple[int, int, float, float]:
+        """:meth:`nearest_node` and its :meth:`node` position in one call (the same floats; the
+        planners call it once per step): ``(i, j, north_m, east_m)``."""
+        (size_n, size_e), (cells_n, cells_e) = self.size_m, self.cells
+        d_n, d_e = size_n / cells_n, size_e / cells_e
+        north_min = self.center_m[0] - 0.5 * size_n
+        east_min = self.center_m[1] - 0.5 * size_e
+        i = min(max(round((north_m - north_min) / d_n), 0), cells_n)
+        j = min(max(round((east_m - east_min) / d_e), 0), cells_e)
+        return i, j, north_min + i * d_n, east_min + j * d_e
+
     def nearest_node(self, north_m: float, east_m: float) -> tuple[int, int]:
         """Index of the grid node nearest to a point, clamped to the grid."""
         i = round((north_m - self.north_min_m) / self.d_x)

@@ -54,7 +54,7 @@ def _case(method: str, n: int, target_us: float) -> Case:
     def run() -> object:
         return stepwise.plan_next(first, params, _WS, 0.0, own, 0.2, obstacles)
 
-    return Case(f"{method} plan step, {n} obstacles", run, number=50, repeat=15, target_us=target_us)
+    return Case(f"{method} plan step, {n} obstacles", run, number=20, repeat=51, target_us=target_us)
 
 
 def _breakdown(method: str, n: int) -> list[Case]:

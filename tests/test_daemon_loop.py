@@ -621,3 +621,39 @@ def test_the_daemon_health_reports_zero_fallbacks_before_any_guidance():
     daemon.link = _HealthLink()
     health = daemon._health(dl.initial_state(), 0.0, 0.0)
     assert health.HasField("stuck_fallbacks") and (health.stuck_fallbacks, health.planner_steps) == (0, 0)
+
+
+def test_an_internal_error_in_the_loop_commands_hold_before_the_daemon_exits(monkeypatch):
+    import io
+    import socket
+    import threading
+
+    from guidance_service.daemon import loop as daemon_loop
+    from guidance_service.daemon.config import load_config, resolve
+    from guidance_service.daemon.main import Daemon, EventLog
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    cfg = resolve(load_config(None, {"mavlink.url": f"udpin:127.0.0.1:{port}", "zenoh.listen": []}))
+    assert not (cfg.zenoh.listen or cfg.zenoh.connect)  # no bus: the loop alone
+
+    def broken_step(*args, **kwargs):
+        raise RuntimeError("planner bug")
+
+    calls = []
+    real_shutdown = Daemon._shutdown
+
+    def recording_shutdown(self, st, loop_mod, reason="signal"):
+        calls.append(reason)
+        return real_shutdown(self, st, loop_mod, reason=reason)
+
+    monkeypatch.setattr(daemon_loop, "step", broken_step)
+    monkeypatch.setattr(Daemon, "_shutdown", recording_shutdown)
+    out = io.StringIO()
+    with pytest.raises(RuntimeError, match="planner bug"):
+        Daemon(cfg, EventLog(cfg.vessel_id, stream=out)).run(threading.Event())
+    assert calls == ["error"]
+    text = out.getvalue()
+    assert "event=error" in text and "planner bug" in text
+    assert "event=stop reason=error" in text

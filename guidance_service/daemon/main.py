@@ -421,6 +421,10 @@ class Daemon:
         except Exception as exc:
             self.log.emit("error", error=f"{type(exc).__name__}: {exc}")
             exit_status = 1
+            try:  # an internal error stops the vessel on purpose, not by the setpoint timeout
+                self._shutdown(st, loop, reason="error")
+            except Exception as hold_exc:
+                self.log.emit("error", error=f"HOLD after the error failed: {hold_exc}")
             raise
         finally:
             self._write_summary(st)
@@ -579,12 +583,13 @@ class Daemon:
         )
 
     # ---- shutdown ---------------------------------------------------------------------
-    def _shutdown(self, st: Any, loop: Any) -> None:
+    def _shutdown(self, st: Any, loop: Any, reason: str = "signal") -> None:
+        """HOLD (and disarm if configured) when commanding, waiting boundedly for the vessel."""
         link = self.link
         cfg = self.cfg
         commanding = st.phase in (loop.Phase.ENGAGING, loop.Phase.FOLLOWING, loop.Phase.STALE)
         if not link.heard:
-            self.log.emit("stop", reason="signal", hold=False)
+            self.log.emit("stop", reason=reason, hold=False)
             return
         if commanding:
             link.send_hold()
@@ -606,9 +611,7 @@ class Daemon:
                     link.send_hold()
                 if cfg.control.disarm_on_exit:
                     link.send_arm(False)
-        self.log.emit(
-            "stop", reason="signal", hold=commanding, vessel_mode=link.custom_mode, armed=link.armed
-        )
+        self.log.emit("stop", reason=reason, hold=commanding, vessel_mode=link.custom_mode, armed=link.armed)
 
     def _close(self) -> None:
         for obj in (self.subscriber, self.telemetry):

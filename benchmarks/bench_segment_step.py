@@ -1,8 +1,9 @@
 """The path stages of one planning step, alone: the Bézier QP segment, the path append, the
 arrival-time derivatives (inputs of ``bench_planning``'s breakdown, nf and sf, 50 obstacles).
 
-Budgets (issue 3, each stage alone): QP segment (``plan_segment`` with a previous segment)
-<= 25 us, path append (``Path.append``) <= 4 us. The QP segment is also split into its parts:
+Stage budgets that got the whole step under issue 3's 250 us (no issue target of their own, so
+none is shown): QP segment (``plan_segment`` with a previous segment) ~25 us, path append
+(``Path.append``) ~4 us. The QP segment is also split into its parts:
 the QP set-up, the solve through ``qpsolvers`` (daqp), and the bare ``qpsolvers.solve_problem``
 call (the floor of the solve). ``remaining_time_s`` evaluates ``Path.first_derivative`` 8 times.
 """
@@ -38,7 +39,7 @@ def _cases(method: str, n: int) -> list[Case]:
     sigmas = [0.2 + (i + 0.5) * 0.1 for i in range(8)]
     tag = f"{method} {n}"
     return [
-        Case(f"{tag}: QP segment (plan_segment)", lambda: plan_segment(prev, start, end, pp), 3000, 15, 25.0),
+        Case(f"{tag}: QP segment (plan_segment)", lambda: plan_segment(prev, start, end, pp), 3000, 15),
         Case(
             f"{tag}: QP set-up (build_segment_qp)",
             lambda: build_segment_qp(prev.points, start, end, pp),
@@ -50,7 +51,7 @@ def _cases(method: str, n: int) -> list[Case]:
             lambda: qpsolvers.solve_problem(qp.problem, solver=pp.qp_solver),
             3000,
         ),
-        Case(f"{tag}: path append", lambda: path.append(seg), 5000, 15, 4.0),
+        Case(f"{tag}: path append", lambda: path.append(seg), 5000, 15),
         Case(f"{tag}: Path.first_derivative x 8", lambda: [derivative(s) for s in sigmas], 5000),
     ]
 

@@ -906,6 +906,18 @@ def step(
         return _step_reference(inp, params, variant, cur, target, dt)
 
 
+def _frame(
+    ws: Workspace, cur: tuple[float, float], params: NavigationFunctionParams
+) -> tuple[float, float, int, int, tuple[float, float], _Rows]:
+    """The step's grid frame: ``(d_x, d_y, i0, j0, p_c, rows)`` with ``p_c`` the node nearest
+    to the current waypoint and ``rows`` the candidate rows of :func:`_rows`."""
+    size, cells = ws.size_m, ws.cells
+    dx = size[0] / cells[0]  # Workspace.d_x, d_y
+    dy = size[1] / cells[1]
+    i0, j0, pc_n, pc_e = ws.snap(*cur)
+    return dx, dy, i0, j0, (pc_n, pc_e), _rows(params.n_r, dx, dy, params.min_step_cells)
+
+
 def _step_compiled(
     inp: PlannerInput,
     params: NavigationFunctionParams,
@@ -921,12 +933,8 @@ def _step_compiled(
     ws = inp.workspace
     n_r = params.n_r
     size, cells = ws.size_m, ws.cells
-    dx = size[0] / cells[0]  # Workspace.d_x, d_y
-    dy = size[1] / cells[1]
     nx, ny = cells
-    i0, j0, pc_n, pc_e = ws.snap(*cur)
-    pc = (pc_n, pc_e)
-    rows = _rows(n_r, dx, dy, params.min_step_cells)
+    dx, dy, i0, j0, pc, rows = _frame(ws, cur, params)
     ring = rows.ring
     m = rows.dn.shape[0] - 1  # rows 0..m-1: candidates; row m: the current node
     tau = dt / (n_r * min(dx, dy))
@@ -1128,12 +1136,8 @@ def _step_reference(
     ws = inp.workspace
     n_r = params.n_r
     size, cells = ws.size_m, ws.cells
-    dx = size[0] / cells[0]  # Workspace.d_x, d_y
-    dy = size[1] / cells[1]
     nx, ny = cells
-    i0, j0, pc_n, pc_e = ws.snap(*cur)
-    pc = (pc_n, pc_e)
-    rows = _rows(n_r, dx, dy, params.min_step_cells)
+    dx, dy, i0, j0, pc, rows = _frame(ws, cur, params)
     ring = rows.ring
     m = rows.dn.shape[0] - 1  # rows 0..m-1: candidates; row m: the current node
     if i0 < n_r or j0 < n_r or i0 + n_r > nx or j0 + n_r > ny:  # near the edge of the grid

@@ -893,6 +893,30 @@ def _active_encounters(
     return out, giving_way
 
 
+def _stuck_check(
+    inp: PlannerInput,
+    params: StreamFunctionParams,
+    nxt: tuple[float, float],
+    dist_next_m: float,
+    dist_now_m: float,
+    course: float,
+    low_flow: bool,
+    notes: tuple[str, ...],
+) -> tuple[bool, tuple[str, ...]]:
+    """``stuck`` of the step (no progress towards the target at a stagnation point or with a
+    course reversal) and the notes with its reason added."""
+    if dist_next_m < dist_now_m - 1e-9:
+        return False, notes
+    reversal = False
+    if inp.own.speed_mps > 1e-6:
+        xc, yc = inp.current_waypoint
+        turn = angle_diff(bearing_rad(xc, yc, nxt[0], nxt[1]), course)
+        reversal = abs(turn) > math.radians(params.reverse_angle_deg)
+    if low_flow or reversal:
+        return True, (*notes, "stagnation point" if low_flow else "course reversal")
+    return False, notes
+
+
 def _check_input(inp: PlannerInput) -> None:
     vals = (*inp.current_waypoint, *inp.target, inp.step_dt_s)
     if not all(math.isfinite(v) for v in vals):
@@ -1024,15 +1048,7 @@ def step(inp: PlannerInput, params: StreamFunctionParams, variant: Variant = Var
         )
     nxt = (float(zw_f[k, 0]), float(zw_f[k, 1]))
 
-    stuck = False
-    if dist_t[k] >= abs(zc - zt) - 1e-9:
-        reversal = False
-        if inp.own.speed_mps > 1e-6:
-            turn = angle_diff(bearing_rad(xc, yc, nxt[0], nxt[1]), course)
-            reversal = abs(turn) > math.radians(params.reverse_angle_deg)
-        stuck = low_flow or reversal
-        if stuck:
-            notes += ("stagnation point" if low_flow else "course reversal",)
+    stuck, notes = _stuck_check(inp, params, nxt, float(dist_t[k]), abs(zc - zt), course, low_flow, notes)
     return PlannerStep(nxt, False, float(cost[k]), n_adm, stuck, notes)
 
 
@@ -1180,15 +1196,7 @@ def _step_reference(
     best = zw[k]
     nxt = (float(best.real), float(best.imag))
 
-    stuck = False
-    if dist_t[k] >= abs(zc - zt) - 1e-9:
-        reversal = False
-        if inp.own.speed_mps > 1e-6:
-            turn = angle_diff(bearing_rad(xc, yc, nxt[0], nxt[1]), course)
-            reversal = abs(turn) > math.radians(params.reverse_angle_deg)
-        stuck = low_flow or reversal
-        if stuck:
-            notes += ("stagnation point" if low_flow else "course reversal",)
+    stuck, notes = _stuck_check(inp, params, nxt, float(dist_t[k]), abs(zc - zt), course, low_flow, notes)
     return PlannerStep(nxt, False, float(cost[k]), n_adm, stuck, notes)
 
 

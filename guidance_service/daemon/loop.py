@@ -86,25 +86,27 @@ from dataclasses import dataclass, field, replace
 from enum import StrEnum
 from typing import Any
 
+from guidance_service.autopilot.modes import MODE_GUIDED, MODE_HOLD, MODE_MANUAL, MODE_NAMES
+from guidance_service.autopilot.records import (
+    MissionPlan,
+    Pose,
+    PositionSetpoint,
+    Target,
+    ThrustSetpoint,
+    VesselStatus,
+)
 from guidance_service.control.backstepping import SpeedAssignment, assign_speed, control_law
 from guidance_service.control.params import ControllerParams
 from guidance_service.encounters.assessment import assess
 from guidance_service.encounters.types import Encounter
-from guidance_service.frames import body_to_ned
 from guidance_service.guidance import stepwise
 from guidance_service.guidance.stepwise import GuidanceParams, GuidanceState
-from guidance_service.models.cse1 import CSE1_MODEL, Cse1Model, VesselState
+from guidance_service.models.cse1 import CSE1_MODEL, Cse1Model
 from guidance_service.paths.path import Path
 from guidance_service.world import Obstacle, OwnShip, Workspace
 
 Vec3 = tuple[float, float, float]
 Point = tuple[float, float]
-
-#: ArduPilot Rover custom modes
-MODE_MANUAL = 0
-MODE_HOLD = 4
-MODE_GUIDED = 15
-MODE_NAMES = {MODE_MANUAL: "MANUAL", MODE_HOLD: "HOLD", MODE_GUIDED: "GUIDED"}
 
 #: how often ARRIVED repeats its HOLD request at most
 ARRIVED_HOLD_REQUESTS = 3
@@ -187,91 +189,6 @@ class LoopParams:
                 r.check_interval_s, r.min_interval_s, r.deviation_m, r.restart_distance_m, r.enabled
             ),
         )
-
-
-@dataclass(frozen=True, slots=True)
-class Pose:
-    """A measured vessel state at vessel time ``t_s`` (pose in NED, velocity in BODY)."""
-
-    t_s: float
-    state: VesselState
-
-    def own_ship(self) -> OwnShip:
-        s = self.state
-        vn, ve = body_to_ned(s.surge_mps, s.sway_mps, s.heading_rad)
-        return OwnShip(s.north_m, s.east_m, s.heading_rad, vn, ve)
-
-
-@dataclass(frozen=True, slots=True)
-class VesselStatus:
-    """What the autopilot reports about itself (HEARTBEAT) and the link.
-
-    ``epoch`` is incremented by the link each time it (re-)establishes contact or sees the
-    vessel reboot; the loop re-engages on a new epoch. A heartbeat counts as an answer to a mode
-    or arm command only when received more than :data:`CONFIRM_DELAY_S` after the command.
-    """
-
-    link_up: bool = False
-    custom_mode: int | None = None
-    armed: bool = False
-    failsafe: bool = False
-    epoch: int = 0
-    heartbeat_t: float = -math.inf
-    """Daemon-clock time at which the HEARTBEAT these fields come from was received."""
-
-
-@dataclass(frozen=True, slots=True)
-class Target:
-    """One mission target: its mission sequence number and NED position."""
-
-    seq: int
-    north_m: float
-    east_m: float
-
-    @property
-    def point(self) -> Point:
-        return (self.north_m, self.east_m)
-
-
-@dataclass(frozen=True, slots=True)
-class MissionPlan:
-    """The targets in order; following starts at ``start_index`` (resume)."""
-
-    targets: tuple[Target, ...]
-    start_index: int = 0
-    source: str = "config"
-    revision: int = 0
-
-    def __post_init__(self) -> None:
-        if not 0 <= self.start_index <= len(self.targets):
-            raise ValueError(f"start_index {self.start_index} not in [0, {len(self.targets)}]")
-        for t in self.targets:
-            if not (math.isfinite(t.north_m) and math.isfinite(t.east_m)):
-                raise ValueError(f"target {t.seq} is not finite")
-
-
-@dataclass(frozen=True, slots=True)
-class PositionSetpoint:
-    """SET_POSITION_TARGET_LOCAL_NED content (NED, radians)."""
-
-    north_m: float
-    east_m: float
-    velocity_north_mps: float
-    velocity_east_mps: float
-    heading_rad: float
-    yaw_rate_rps: float
-
-
-@dataclass(frozen=True, slots=True)
-class ThrustSetpoint:
-    """MANUAL_CONTROL content: ``x, y, r`` in [-1000, 1000] and the generalised force they stand for."""
-
-    x: int
-    y: int
-    r: int
-    tau: Vec3
-    """Commanded ``(X, Y, N)`` of (6.13) before clipping."""
-    saturated: bool
 
 
 @dataclass(frozen=True, slots=True)

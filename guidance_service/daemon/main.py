@@ -45,6 +45,8 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from guidance_service import planners
+from guidance_service.autopilot.modes import MODE_HOLD
+from guidance_service.autopilot.records import MissionPlan, Target
 from guidance_service.links.cli_common import (
     OneLineArgumentParser,
     add_link_flags,
@@ -266,10 +268,10 @@ class Daemon:
         from guidance_service.daemon.mission_store import targets_signature
 
         pts = self.cfg.mission.waypoints_m
-        targets = tuple(loop.Target(i + 1, n, e) for i, (n, e) in enumerate(pts))
+        targets = tuple(Target(i + 1, n, e) for i, (n, e) in enumerate(pts))
         self.mission_signature = targets_signature(pts)
         start = self._resume("config", len(targets), None)
-        return loop.MissionPlan(targets, start, "config", 1)
+        return MissionPlan(targets, start, "config", 1)
 
     def _resume(self, source: str, n_targets: int, vessel_index: int | None) -> int:
         from guidance_service.daemon.mission_store import load_progress, resume_index
@@ -601,7 +603,7 @@ class Daemon:
         while time.monotonic() < t_end:
             link.wait(0.02)
             link.poll(time.monotonic())
-            held = link.custom_mode == loop.MODE_HOLD or not commanding
+            held = link.custom_mode == MODE_HOLD or not commanding
             disarmed = not link.armed or not cfg.control.disarm_on_exit
             if held and disarmed:
                 break

@@ -70,8 +70,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from guidance_service.daemon.loop import (
-    MODE_HOLD,
+from guidance_service.autopilot.modes import MODE_HOLD
+from guidance_service.autopilot.records import (
     MissionPlan,
     Pose,
     PositionSetpoint,

@@ -1,0 +1,6 @@
+"""ArduPilot Rover custom modes (``HEARTBEAT.custom_mode``) the guidance uses."""
+
+MODE_MANUAL = 0
+MODE_HOLD = 4
+MODE_GUIDED = 15
+MODE_NAMES = {MODE_MANUAL: "MANUAL", MODE_HOLD: "HOLD", MODE_GUIDED: "GUIDED"}

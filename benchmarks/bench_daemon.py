@@ -135,8 +135,8 @@ class Bench:
             achieved = self.alloc.allocate(self.tau).tau_achieved  # type: ignore[arg-type]
             for _ in range(2):
                 self.state = rk4_step(CSE1_MODEL, self.state, achieved, DT / 2)
-        elif self.st.setpoint is not None:
-            sp = self.st.setpoint
+        elif self.st.tracking.setpoint is not None:
+            sp = self.st.tracking.setpoint
             self.state = VesselState(sp.north_m, sp.east_m, sp.heading_rad, 0.2, 0.0, sp.yaw_rate_rps)
         self.t = round(self.t + DT, 9)
         self.k += 1
@@ -174,7 +174,7 @@ def soak(sim_seconds: float = 600.0, n_tracks: int = N_TRACKS) -> dict[str, floa
     return {
         "steps": n,
         "legs": b.leg,
-        "planner_calls": b.st.stats.count,
+        "planner_calls": b.st.stats.planner.count,
         "tracks": len(b.table),
         "cpu_p50_us": q(cpu, 0.5),
         "cpu_p99_us": q(cpu, 0.99),

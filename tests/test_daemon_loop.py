@@ -207,8 +207,8 @@ def test_several_targets_make_one_continuous_path_reported_in_order():
     assert st.phase is dl.Phase.ARRIVED
     assert [s for _, o in outs for s in o.reached] == [1, 2, 3]
     assert [o.progress_index for _, o in outs if o.progress_index is not None] == [1, 2, 3]
-    assert st.guidance is not None and st.guidance.path is not None
-    wps = st.guidance.waypoints
+    assert st.tracking.guidance is not None and st.tracking.guidance.path is not None
+    wps = st.tracking.guidance.waypoints
     for target in ((2.0, 0.0), (2.0, 6.0), (-6.0, 6.0)):
         assert min(math.dist(w, target) for w in wps) < 1e-9  # the path passes every target
     # intermediate targets are passed without stopping: one HOLD only, at the end
@@ -259,7 +259,7 @@ def test_operator_mode_change_is_respected_until_the_mode_comes_back():
 
     v = FakeVessel(VesselState(8.0, 0.0, math.pi, 0.0, 0.0, 0.0))
     st, outs, _ = run(params("position"), v, mission((-8.0, 0.0)), hook=operator)
-    assert st.phase is dl.Phase.ARRIVED and st.overrides == 1
+    assert st.phase is dl.Phase.ARRIVED and st.stats.overrides == 1
     assert events(outs, "operator_override")[0][0] == 30.0
     assert events(outs, "override_end")[0][0] == 40.0
     assert all(o.setpoint is None and o.mode is None for t, o in outs if 30.0 <= t < 40.0)
@@ -273,7 +273,7 @@ def test_vessel_failsafe_hold_is_re_engaged():
 
     v = FakeVessel(VesselState(8.0, 0.0, math.pi, 0.0, 0.0, 0.0))
     st, outs, _ = run(params("position"), v, mission((-8.0, 0.0)), hook=failsafe)
-    assert st.phase is dl.Phase.ARRIVED and st.overrides == 0
+    assert st.phase is dl.Phase.ARRIVED and st.stats.overrides == 0
     assert events(outs, "vessel_failsafe")[0][0] == 30.0
     assert (30.0, "mode", dl.MODE_GUIDED) in v.commands
 
@@ -299,7 +299,7 @@ def test_a_new_link_epoch_re_engages_and_restarts_the_leg_when_the_vessel_moved(
 
     v = FakeVessel(VesselState(8.0, 0.0, math.pi, 0.0, 0.0, 0.0))
     st, outs, _ = run(params("position"), v, mission((-8.0, 0.0)), hook=reboot)
-    assert st.phase is dl.Phase.ARRIVED and st.restarts == 1
+    assert st.phase is dl.Phase.ARRIVED and st.stats.restarts == 1
     assert events(outs, "reconnected")[-1][0] == 30.0
     assert events(outs, "leg_restart")[0][1].get("distance_m") > 1.0
     assert (30.0, "arm", True) in v.commands
@@ -331,15 +331,15 @@ def test_a_new_risk_replans_only_the_future_leg_without_a_jump_of_the_reference(
         t = round(t + DT, 9)
     assert replanned is not None, "no replan"
     before, after, out = replanned
-    assert after.replans == 1
+    assert after.stats.replans == 1
     assert "risk late" in next(e for e in out.events if e.name == "replan").get("reason")
     pb, pa = before.path, after.path
     assert pb is not None and pa is not None
-    k = int(after.sigma)
+    k = int(after.tracking.sigma)
     # the segments up to the one being followed are unchanged; only the future leg differs
     assert pa.segments[: k + 1] == pb.segments[: k + 1]
     assert pa.segments[-1] != pb.segments[-1]
-    assert pa.sample(after.sigma).north_m == pytest.approx(pb.sample(after.sigma).north_m)
+    assert pa.sample(after.tracking.sigma).north_m == pytest.approx(pb.sample(after.tracking.sigma).north_m)
 
 
 def test_a_track_off_its_prediction_triggers_a_replan():
@@ -371,9 +371,9 @@ def test_at_most_one_planner_call_per_step():
     p = params("position")
     t = 0.0
     while st.phase is not dl.Phase.ARRIVED and t < 200.0:
-        n = st.stats.count
+        n = st.stats.planner.count
         st, out = dl.step(st, p, t, dl.Pose(t, v.state), v.status(t), lambda s: (ob.predicted(s),), Ticks())
-        assert st.stats.count - n <= 1
+        assert st.stats.planner.count - n <= 1
         v.apply(out, t)
         v.advance(DT)
         t = round(t + DT, 9)
@@ -524,7 +524,7 @@ def test_position_reference_waits_on_its_leash_for_a_vessel_that_cannot_follow()
     stuck.advance = lambda dt: None  # engaged, but never moves
     st, outs, _ = run(params("position", position_leash_m=1.0), stuck, mission((-8.0, 0.0)), t_end=60.0)
     assert st.phase is dl.Phase.FOLLOWING
-    ref = st.path.position(st.sigma)  # type: ignore[union-attr]
+    ref = st.path.position(st.tracking.sigma)  # type: ignore[union-attr]
     assert 1.0 <= math.dist(ref, (8.0, 0.0)) <= 2.0
     sp = [o.setpoint for _, o in outs if o.setpoint is not None][-1]
     assert math.hypot(sp.velocity_north_mps, sp.velocity_east_mps) < 0.2  # slowed by the leash
@@ -538,11 +538,11 @@ def test_thrust_mode_path_variable_follows_the_update_law():
     for _ in range(40):
         st, _ = dl.step(st, p, t, dl.Pose(t, v.state), v.status(t), lambda s: (), Ticks())
         t = round(t + DT, 9)
-    assert st.phase is dl.Phase.FOLLOWING and st.thrust is not None
-    smp = st.path.sample(st.sigma)  # type: ignore[union-attr]
-    spd = dl.assign_speed(smp, st.path.end_sigma, t - DT - st.ramp_t0, p.controller)  # type: ignore[union-attr]
+    assert st.phase is dl.Phase.FOLLOWING and st.tracking.thrust is not None
+    smp = st.path.sample(st.tracking.sigma)  # type: ignore[union-attr]
+    spd = dl.assign_speed(smp, st.path.end_sigma, t - DT - st.tracking.ramp_t0, p.controller)  # type: ignore[union-attr]
     law = dl.control_law(p.model, v.state.eta, v.state.nu, smp, spd, p.controller)
-    assert st.sigma_dot == pytest.approx(law.sigma_dot, rel=1e-9)
+    assert st.tracking.sigma_dot == pytest.approx(law.sigma_dot, rel=1e-9)
 
 
 def test_settling_waits_for_the_track_picture_before_engaging_and_planning():
@@ -594,7 +594,7 @@ def test_the_daemon_health_and_summary_count_stuck_planner_fallbacks(monkeypatch
     monkeypatch.setattr(nf, "step", stuck)
     v = FakeVessel(VesselState(8.0, 0.0, math.pi, 0.0, 0.0, 0.0))
     st, outs, _ = run(params("position", method="nf"), v, mission((-8.0, 0.0)))
-    g = st.guidance
+    g = st.tracking.guidance
     assert st.phase is dl.Phase.ARRIVED and g is not None
     assert g.planner_steps >= 2 and g.stuck_fallbacks == g.planner_steps  # every step fell back
     assert all("took the sf step" in e.get("stuck_fallback") for _, e in events(outs, "plan"))
@@ -644,9 +644,9 @@ def test_an_internal_error_in_the_loop_commands_hold_before_the_daemon_exits(mon
     calls = []
     real_shutdown = Daemon._shutdown
 
-    def recording_shutdown(self, st, loop_mod, reason="signal"):
+    def recording_shutdown(self, st, reason="signal"):
         calls.append(reason)
-        return real_shutdown(self, st, loop_mod, reason=reason)
+        return real_shutdown(self, st, reason=reason)
 
     monkeypatch.setattr(daemon_loop, "step", broken_step)
     monkeypatch.setattr(Daemon, "_shutdown", recording_shutdown)

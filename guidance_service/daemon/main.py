@@ -40,9 +40,9 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, TextIO
+from typing import TYPE_CHECKING, Any, TextIO
 
 from guidance_service import planners
 from guidance_service.autopilot.modes import MODE_HOLD
@@ -57,6 +57,18 @@ from guidance_service.links.cli_common import (
     load_signing_key,
 )
 from guidance_service.params.schema import ParamError, to_mapping
+
+if TYPE_CHECKING:
+    import zenoh
+
+    from guidance_service.daemon.config import DaemonConfig
+    from guidance_service.daemon.loop_state import Event, LoopParams, LoopState, StepOutput
+    from guidance_service.daemon.vessel_link import VesselLink
+    from guidance_service.links.telemetry import TelemetryPublisher
+    from guidance_service.links.track_subscriber import TrackSubscriber
+    from guidance_service.tracks.table import TrackTable
+    from guidance_service.wire.telemetry_pb2 import Health, Status
+    from guidance_service.world import Obstacle
 
 PROG = "guidance-service"
 VERSION = "0.1.0"
@@ -210,23 +222,52 @@ class StepTimes:
         return xs[min(len(xs) - 1, max(0, math.ceil(q * len(xs)) - 1))]
 
 
+@dataclass
+class _Cycle:
+    """What the I/O loop carries from one iteration to the next."""
+
+    params: LoopParams
+    next_tick: float = -math.inf
+    """Wall (monotonic) time of the next step when no new pose arrives."""
+    last_step_pose_t: float | None = None
+    """Pose time of the last step run on a new pose."""
+    arrived_logged: bool = False
+    due: dict[str, float] = field(default_factory=dict)
+    """Telemetry topic -> wall time it is due next."""
+    periods: dict[str, float] = field(default_factory=dict)
+    """Telemetry topic -> publication rate (Hz; 0 = off)."""
+
+
 class Daemon:
     """The running service (module docstring). ``run(stop)`` returns the exit status."""
 
-    def __init__(self, cfg: Any, log: EventLog) -> None:
+    def __init__(self, cfg: DaemonConfig, log: EventLog) -> None:
+        from guidance_service.daemon.loop_state import initial_state
+
         self.cfg = cfg
         self.log = log
-        self.link: Any = None
-        self.session: Any = None
-        self.subscriber: Any = None
-        self.table: Any = None
-        self.telemetry: Any = None
+        self.link: VesselLink | None = None
+        self.session: zenoh.Session | None = None
+        self.subscriber: TrackSubscriber | None = None
+        self.table: TrackTable | None = None
+        self.telemetry: TelemetryPublisher | None = None
+        self.times: StepTimes | None = None
+        self.state: LoopState = initial_state()
+        """The loop's state after the last step (the error path holds with it)."""
         self.store_path = cfg.mission.state_file or None
         self.mission_signature = ""
-        self._last_health: Any = None
+        self._last_health: Health | None = None
         self._phase = "idle"
         self._config_json = ""
         self._last_plan_key: tuple[int, int] | None = None
+
+    @property
+    def vessel(self) -> VesselLink:
+        """The open vessel link (``run`` opens it first)."""
+        link = self.link
+        if link is None:
+            raise RuntimeError("the vessel link is not open")
+        return link
 
     # ---- setup ------------------------------------------------------------------------
     def _open_bus(self) -> None:
@@ -251,7 +292,7 @@ class Daemon:
             status_provider=self._status,
         )
 
-    def _status(self) -> Any:  # runs on a Zenoh thread: reads only attributes replaced atomically
+    def _status(self) -> Status:  # runs on a Zenoh thread: reads only attributes replaced atomically
         from guidance_service.links.telemetry_messages import status_message
 
         return status_message(
@@ -264,7 +305,7 @@ class Daemon:
             software_version=VERSION,
         )
 
-    def _config_mission(self, loop: Any) -> Any:
+    def _config_mission(self) -> MissionPlan:
         from guidance_service.daemon.mission_store import targets_signature
 
         pts = self.cfg.mission.waypoints_m
@@ -306,10 +347,7 @@ class Daemon:
         from guidance_service.daemon.vessel_link import VesselLink
 
         cfg = self.cfg
-        self._config_json = json.dumps(to_mapping(cfg), sort_keys=True, separators=(",", ":"), default=str)
-        t0 = time.perf_counter()
-        planners.warm_up()  # compile or load the planner kernels before any link is open
-        self.log.emit("planners_ready", duration_s=round(time.perf_counter() - t0, 3))
+        self._warm_up()
         try:
             self.link = VesselLink(cfg)
         except (OSError, ValueError) as exc:
@@ -321,7 +359,36 @@ class Daemon:
             self.log.emit("error", error=f"cannot open the Zenoh bus: {exc}")
             self.link.close()
             return 1
-        link = self.link
+        self._log_start()
+        cycle = self._first_cycle(loop.LoopParams.from_config(cfg))
+        gc.collect()
+        gc.freeze()  # the startup objects (numpy, scipy, zenoh, pymavlink) need no more scanning
+        try:
+            if self._serve(stop, cycle):
+                self._shutdown(self.state)
+        except Exception as exc:
+            self.log.emit("error", error=f"{type(exc).__name__}: {exc}")
+            try:  # an internal error stops the vessel on purpose, not by the setpoint timeout
+                self._shutdown(self.state, reason="error")
+            except Exception as hold_exc:
+                self.log.emit("error", error=f"HOLD after the error failed: {hold_exc}")
+            raise
+        finally:
+            self._write_summary(self.state)
+            self._close()
+        return 0
+
+    def _warm_up(self) -> None:
+        """Serialise the effective configuration (status replies) and compile the planners."""
+        self._config_json = json.dumps(
+            to_mapping(self.cfg), sort_keys=True, separators=(",", ":"), default=str
+        )
+        t0 = time.perf_counter()
+        planners.warm_up()  # compile or load the planner kernels before any link is open
+        self.log.emit("planners_ready", duration_s=round(time.perf_counter() - t0, 3))
+
+    def _log_start(self) -> None:
+        cfg = self.cfg
         self.log.emit(
             "start",
             version=VERSION,
@@ -330,121 +397,145 @@ class Daemon:
             planner=cfg.guidance.method,
             mission=cfg.mission.source,
             zenoh=",".join([*cfg.zenoh.listen, *cfg.zenoh.connect]) or "off",
-            signing=link.signing,
+            signing=self.vessel.signing,
             clock=cfg.clock.source,
         )
-        params = loop.LoopParams.from_config(cfg)
-        st = loop.initial_state()
+
+    def _first_cycle(self, params: LoopParams) -> _Cycle:
+        """The loop state before the first step (the config mission adopted) and the schedule."""
+        from guidance_service.daemon import loop
+
+        cfg = self.cfg
+        self.state = loop.initial_state()
         if cfg.mission.source == "config":
-            st, evs = loop.set_mission(st, self._config_mission(loop), 0.0)
+            self.state, evs = loop.set_mission(self.state, self._config_mission(), 0.0)
             self._log_events(evs)
-        times = StepTimes(cfg.control.rate_hz)
-        self.times = times
-        perf = time.perf_counter
-        mono = time.monotonic
-        rate = cfg.control.rate_hz
-        next_tick = -math.inf
-        last_step_pose_t: float | None = None
+        self.times = StepTimes(cfg.control.rate_hz)
         tel = cfg.telemetry
-        due = dict.fromkeys(("state", "plan", "encounters", "health", "own_track"), -math.inf)
         periods = {
             "state": tel.state_hz,
             "plan": tel.plan_hz,
             "encounters": tel.encounters_hz,
             "health": tel.health_hz,
-            "own_track": tel.own_track_hz if cfg.telemetry.own_track_hz > 0 else 0.0,
+            "own_track": tel.own_track_hz if tel.own_track_hz > 0 else 0.0,
         }
-        exit_status = 0
-        arrived_logged = False
-        gc.collect()
-        gc.freeze()  # the startup objects (numpy, scipy, zenoh, pymavlink) need no more scanning
-        try:
-            while not stop.is_set():
-                wall = mono()
-                notes = link.poll(wall)
-                notes += link.tick(wall)
-                for n in notes:
-                    self.log.emit(n.name, **n.fields)
-                    if n.name == "vessel_reboot" and self.table is not None:
-                        self.table.clear()
-                    if n.name in ("link_lost", "vessel_reboot"):
-                        times.reset_cycle()
-                m = link.take_mission()
-                now = link.clock.now(wall)
-                if m is not None:
-                    self.mission_signature = link.mission_signature
-                    vidx = None
-                    if link.vessel_current_seq is not None:
-                        vidx = next(
-                            (i for i, t in enumerate(m.targets) if t.seq >= link.vessel_current_seq), None
-                        )
-                    start = self._resume("vessel", len(m.targets), vidx)
-                    st, evs = loop.set_mission(st, replace(m, start_index=start), now)
-                    self._log_events(evs)
-                    self._save(start, len(m.targets), "vessel")
-                stamp = self._stamp_now(now)
-                if self.subscriber is not None:
-                    self.subscriber.drain(self.table, stamp, cfg.tracks.drain_max_items, time_budget_s=0.002)
-                    self.table.expire(stamp)
-                pose = link.pose
-                new = link.new_pose and pose is not None
-                if new and last_step_pose_t is not None and pose.t_s - last_step_pose_t < 0.9 / rate:
-                    new = False  # the vessel streams faster than the control rate
-                if new or wall >= next_tick:
-                    t0 = perf()
-                    offset = stamp - now
-                    table = self.table
-                    origin = link.origin
+        return _Cycle(params, due=dict.fromkeys(periods, -math.inf), periods=periods)
 
-                    def obstacles_at(
-                        t: float, _o: float = offset, _tb: Any = table, _or: Any = origin
-                    ) -> Any:
-                        return () if _tb is None else _tb.obstacles_at(t + _o, _or)
+    def _serve(self, stop: threading.Event, cycle: _Cycle) -> bool:
+        """Iterate until ``stop`` (True: HOLD on the way out) or the mission completes with
+        ``mission.exit_when_complete`` (False)."""
+        while not stop.is_set():
+            if self._iterate(cycle):
+                return False
+        return True
 
-                    st, out = loop.step(st, params, now, pose, link.status_at(wall), obstacles_at, perf)
-                    self._apply(st, out, now)
-                    times.add((perf() - t0) * 1e6, pose.t_s if new else None)
-                    if new:
-                        last_step_pose_t = pose.t_s
-                    self._phase = str(st.phase)
-                    tick_s = 0.1 / link.clock.rate if cfg.clock.source == "vessel" else 0.1
-                    next_tick = wall + min(max(tick_s, 0.002), 0.1)
-                self._publish(st, now, wall, due, periods)
-                if st.phase is loop.Phase.ARRIVED and not arrived_logged:
-                    arrived_logged = True
-                    if cfg.mission.exit_when_complete:
-                        self._publish(st, now, wall, dict.fromkeys(due, -math.inf), periods)
-                        self.log.emit("exit", reason="mission complete")
-                        break
-                timeout = min(next_tick - mono(), 0.05)
-                link.wait(timeout)
-            else:
-                self._shutdown(st, loop)
-        except Exception as exc:
-            self.log.emit("error", error=f"{type(exc).__name__}: {exc}")
-            exit_status = 1
-            try:  # an internal error stops the vessel on purpose, not by the setpoint timeout
-                self._shutdown(st, loop, reason="error")
-            except Exception as hold_exc:
-                self.log.emit("error", error=f"HOLD after the error failed: {hold_exc}")
-            raise
-        finally:
-            self._write_summary(st)
-            self._close()
-        return exit_status
+    def _iterate(self, cycle: _Cycle) -> bool:
+        """One iteration of the main loop (module docstring); True: exit, the mission is complete."""
+        link = self.vessel
+        wall = time.monotonic()
+        self._read_link(wall)
+        mission = link.take_mission()
+        now = link.clock.now(wall)
+        if mission is not None:
+            self._adopt_vessel_mission(mission, now)
+        stamp = self._stamp_now(now)
+        if self.subscriber is not None and self.table is not None:
+            self.subscriber.drain(self.table, stamp, self.cfg.tracks.drain_max_items, time_budget_s=0.002)
+            self.table.expire(stamp)
+        self._maybe_step(cycle, wall, now, stamp)
+        self._publish(self.state, now, wall, cycle.due, cycle.periods)
+        if self._exit_when_complete(cycle, now, wall):
+            return True
+        link.wait(min(cycle.next_tick - time.monotonic(), 0.05))
+        return False
+
+    def _read_link(self, wall: float) -> None:
+        """Read everything, send the heartbeat and requests; log the link's notes."""
+        link = self.vessel
+        notes = link.poll(wall)
+        notes += link.tick(wall)
+        for n in notes:
+            self.log.emit(n.name, **n.fields)
+            if n.name == "vessel_reboot" and self.table is not None:
+                self.table.clear()
+            if n.name in ("link_lost", "vessel_reboot") and self.times is not None:
+                self.times.reset_cycle()
+
+    def _adopt_vessel_mission(self, mission: MissionPlan, now: float) -> None:
+        """A mission downloaded from the vessel: resume where the store or the vessel says."""
+        from guidance_service.daemon import loop
+
+        link = self.vessel
+        self.mission_signature = link.mission_signature
+        vidx = None
+        if link.vessel_current_seq is not None:
+            vidx = next((i for i, t in enumerate(mission.targets) if t.seq >= link.vessel_current_seq), None)
+        start = self._resume("vessel", len(mission.targets), vidx)
+        self.state, evs = loop.set_mission(self.state, replace(mission, start_index=start), now)
+        self._log_events(evs)
+        self._save(start, len(mission.targets), "vessel")
+
+    def _maybe_step(self, cycle: _Cycle, wall: float, now: float, stamp: float) -> None:
+        """One loop step for a new pose sample (at most the control rate) or on the slow tick."""
+        from guidance_service.daemon import loop
+
+        link = self.vessel
+        pose = link.pose
+        new = link.new_pose and pose is not None
+        last = cycle.last_step_pose_t
+        if new and last is not None and pose.t_s - last < 0.9 / self.cfg.control.rate_hz:  # type: ignore[union-attr]
+            new = False  # the vessel streams faster than the control rate
+        if not (new or wall >= cycle.next_tick):
+            return
+        perf = time.perf_counter
+        t0 = perf()
+        obstacles_at = self._obstacles_at(stamp - now)
+        st, out = loop.step(self.state, cycle.params, now, pose, link.status_at(wall), obstacles_at, perf)
+        self.state = st
+        self._apply(st, out, now)
+        pose_t = pose.t_s if new and pose is not None else None
+        if self.times is not None:
+            self.times.add((perf() - t0) * 1e6, pose_t)
+        if pose_t is not None:
+            cycle.last_step_pose_t = pose_t
+        self._phase = str(st.phase)
+        tick_s = 0.1 / link.clock.rate if self.cfg.clock.source == "vessel" else 0.1
+        cycle.next_tick = wall + min(max(tick_s, 0.002), 0.1)
+
+    def _obstacles_at(self, offset_s: float) -> Callable[[float], Sequence[Obstacle]]:
+        """The tracks predicted to a daemon-clock time (``offset_s``: stamp time minus daemon time)."""
+        table = self.table
+        origin = self.vessel.origin
+        if table is None:
+            return lambda _t: ()
+        return lambda t: table.obstacles_at(t + offset_s, origin)
+
+    def _exit_when_complete(self, cycle: _Cycle, now: float, wall: float) -> bool:
+        """On the first ARRIVED: with ``mission.exit_when_complete``, publish everything and exit."""
+        from guidance_service.daemon.phases import Phase
+
+        if self.state.phase is not Phase.ARRIVED or cycle.arrived_logged:
+            return False
+        cycle.arrived_logged = True
+        if not self.cfg.mission.exit_when_complete:
+            return False
+        self._publish(self.state, now, wall, dict.fromkeys(cycle.due, -math.inf), cycle.periods)
+        self.log.emit("exit", reason="mission complete")
+        return True
 
     def _stamp_now(self, now: float) -> float:
         """Time on ``clock.time_base``: the vessel's (simulated) time, or UNIX time."""
         if self.cfg.clock.time_base == "unix_utc":
             return time.time()
-        return now if self.cfg.clock.source == "vessel" else self.link.clock.vessel_now(time.monotonic())
+        return now if self.cfg.clock.source == "vessel" else self.vessel.clock.vessel_now(time.monotonic())
 
-    def _log_events(self, events: Sequence[Any]) -> None:
+    def _log_events(self, events: Sequence[Event]) -> None:
         for e in events:
             self.log.emit(e.name, **dict(e.fields))
 
-    def _apply(self, st: Any, out: Any, now: float) -> None:
-        link = self.link
+    def _apply(self, st: LoopState, out: StepOutput, now: float) -> None:
+        """Send what the step returned, report and persist the progress, log its events."""
+        link = self.vessel
         cfg = self.cfg
         if out.mode is not None:
             link.send_mode(out.mode)
@@ -469,14 +560,14 @@ class Daemon:
 
     # ---- telemetry --------------------------------------------------------------------
     def _publish(
-        self, st: Any, now: float, wall: float, due: dict[str, float], rates: dict[str, float]
+        self, st: LoopState, now: float, wall: float, due: dict[str, float], rates: dict[str, float]
     ) -> None:
         if self.telemetry is None:
             return
         from guidance_service.links import telemetry_messages as tm
 
         cfg = self.cfg
-        link = self.link
+        link = self.vessel
         vid = cfg.vessel_id
         tb = cfg.clock.time_base
         stamp = self._stamp_now(now)
@@ -494,8 +585,9 @@ class Daemon:
             if pose is not None and ready("state"):
                 sp = None
                 mode = "none"
-                if st.setpoint is not None:
-                    s = st.setpoint
+                tk = st.tracking
+                if tk.setpoint is not None:
+                    s = tk.setpoint
                     sp = tm.SetpointValues(
                         s.north_m,
                         s.east_m,
@@ -505,33 +597,33 @@ class Daemon:
                         s.yaw_rate_rps,
                     )
                     mode = "position_velocity"
-                elif st.thrust is not None:
-                    x, y, n = st.thrust.tau
+                elif tk.thrust is not None:
+                    x, y, n = tk.thrust.tau
                     sp = tm.SetpointValues(surge_force_n=x, sway_force_n=y, yaw_moment_nm=n)
                     mode = "thrust"
                 self.telemetry.publish_state(
                     tm.state_message(
                         vid, stamp, pose.state, time_base=tb, origin=origin,
-                        path_parameter=st.path_parameter, path_parameter_rate_per_s=st.sigma_dot,
+                        path_parameter=st.path_parameter, path_parameter_rate_per_s=tk.sigma_dot,
                         segment_index=st.segment_index, guidance_mode=_PHASE_MODES[str(st.phase)],
                         autopilot_custom_mode=link.custom_mode, armed=link.armed, setpoint_mode=mode,
                         setpoint=sp,
                     )
                 )  # fmt: skip
-            g = st.guidance
+            g = st.tracking.guidance
             if g is not None:
                 key = (len(g.waypoints), st.segment_index)
                 if key != self._last_plan_key or ready("plan"):
                     self._last_plan_key = key
                     self.telemetry.publish_plan(
                         tm.plan_message(
-                            vid, stamp, g, planner=cfg.guidance.method, sigma=st.sigma,
+                            vid, stamp, g, planner=cfg.guidance.method, sigma=st.tracking.sigma,
                             target_reached=str(st.phase) == "arrived", time_base=tb,
                         )
                     )  # fmt: skip
             if ready("encounters"):
                 self.telemetry.publish_encounters(
-                    tm.encounters_message(vid, stamp, st.encounters, time_base=tb)
+                    tm.encounters_message(vid, stamp, st.replanning.encounters, time_base=tb)
                 )
             if ready("health"):
                 health = self._health(st, stamp, wall)
@@ -548,17 +640,17 @@ class Daemon:
         except ValueError as exc:  # a builder refused a value (NaN): report, never crash
             self.log.emit("telemetry_error", level="warning", error=str(exc))
 
-    def _health(self, st: Any, stamp: float, wall: float) -> Any:
+    def _health(self, st: LoopState, stamp: float, wall: float) -> Health:
         from guidance_service.links import telemetry_messages as tm
 
-        link = self.link
+        link = self.vessel
         links = {
             "mavlink": tm.LinkStatus(
                 link.link_up, link.last_message_age_s(wall), link.frames_in, link.rejected_frames
             )
         }
         tracks: dict[str, int] = {}
-        if self.table is not None:
+        if self.table is not None and self.subscriber is not None:
             age = self.subscriber.last_sample_age_s()
             links["tracks"] = tm.LinkStatus(
                 age is not None and age < 10.0,
@@ -567,7 +659,7 @@ class Daemon:
                 self.table.rejected,
             )
             tracks = self.table.counts.as_dict()
-        g = st.guidance
+        g = st.tracking.guidance
         return tm.health_message(
             self.cfg.vessel_id,
             stamp,
@@ -575,8 +667,8 @@ class Daemon:
             links=links,
             rejected_tracks_by_reason=tracks,
             rejected_mavlink_frames_by_reason=link.rejected_by_reason(),
-            planner_step_ms=[u / 1000.0 for u in st.stats.recent_us],
-            planner_step_count=st.stats.count,
+            planner_step_ms=[u / 1000.0 for u in st.stats.planner.recent_us],
+            planner_step_count=st.stats.planner.count,
             qp_fallbacks=0 if g is None else g.qp_fallbacks,
             bus_up=self.telemetry.bus_up if self.telemetry is not None else False,
             bus_publish_failures=self.telemetry.publish_failures if self.telemetry is not None else 0,
@@ -585,11 +677,13 @@ class Daemon:
         )
 
     # ---- shutdown ---------------------------------------------------------------------
-    def _shutdown(self, st: Any, loop: Any, reason: str = "signal") -> None:
+    def _shutdown(self, st: LoopState, reason: str = "signal") -> None:
         """HOLD (and disarm if configured) when commanding, waiting boundedly for the vessel."""
-        link = self.link
+        from guidance_service.daemon.phases import Phase
+
+        link = self.vessel
         cfg = self.cfg
-        commanding = st.phase in (loop.Phase.ENGAGING, loop.Phase.FOLLOWING, loop.Phase.STALE)
+        commanding = st.phase in (Phase.ENGAGING, Phase.FOLLOWING, Phase.STALE)
         if not link.heard:
             self.log.emit("stop", reason=reason, hold=False)
             return
@@ -630,7 +724,7 @@ class Daemon:
         if self.link is not None:
             self.link.close()
 
-    def _write_summary(self, st: Any) -> None:
+    def _write_summary(self, st: LoopState) -> None:
         path = self.cfg.logging.summary_file
         if not path:
             return
@@ -640,33 +734,34 @@ class Daemon:
             self.log.emit("summary_error", level="error", error=str(exc))
 
 
-def run_summary(daemon: Daemon, st: Any) -> dict[str, Any]:
+def run_summary(daemon: Daemon, st: LoopState) -> dict[str, Any]:
     """The JSON run summary (``logging.summary_file``)."""
-    g = st.guidance
+    g = st.tracking.guidance
     path = g.path if g is not None else None
     link = daemon.link
-    times = getattr(daemon, "times", None)
+    times = daemon.times
+    stats = st.stats
     out: dict[str, Any] = {
         "vessel_id": daemon.cfg.vessel_id,
         "phase": str(st.phase),
         "arrived": str(st.phase) == "arrived",
-        "arrived_t_s": st.arrived_t,
-        "engaged_t_s": st.engaged_t,
-        "index": st.index,
+        "arrived_t_s": st.progress.arrived_t,
+        "engaged_t_s": st.engagement.engaged_t,
+        "index": st.progress.index,
         "targets": [] if st.mission is None else [[t.seq, t.north_m, t.east_m] for t in st.mission.targets],
         "waypoints": [] if g is None else [list(w) for w in g.waypoints],
         "segments": [] if path is None else [[list(p) for p in seg.points] for seg in path.segments],
         "path_length_m": 0.0 if path is None else path.length(),
         "planner_steps": 0 if g is None else g.planner_steps,
-        "planner_calls": st.stats.count,
-        "planner_step_mean_us": st.stats.mean_us,
-        "planner_step_max_us": st.stats.max_us,
+        "planner_calls": stats.planner.count,
+        "planner_step_mean_us": stats.planner.mean_us,
+        "planner_step_max_us": stats.planner.max_us,
         "stuck_fallbacks": 0 if g is None else g.stuck_fallbacks,
         "qp_fallbacks": 0 if g is None else g.qp_fallbacks,
-        "replans": st.replans,
-        "stale_events": st.stale_events,
-        "overrides": st.overrides,
-        "leg_restarts": st.restarts,
+        "replans": stats.replans,
+        "stale_events": stats.stale_events,
+        "overrides": stats.overrides,
+        "leg_restarts": stats.restarts,
         "events": dict(daemon.log.counts),
     }
     if link is not None:

@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
+import itertools
 import math
+import re
 from dataclasses import dataclass, replace
+from pathlib import Path
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st_
 
 from guidance_service.allocation.qp import QpAllocator
 from guidance_service.control.params import ControllerParams
@@ -17,6 +22,7 @@ from guidance_service.daemon.mission_store import (
     save_progress,
     targets_signature,
 )
+from guidance_service.daemon.phases import CAUSES, markdown_table, reachable, transition
 from guidance_service.daemon.vessel_link import (
     MissionDownload,
     PoseTracker,
@@ -657,3 +663,275 @@ def test_an_internal_error_in_the_loop_commands_hold_before_the_daemon_exits(mon
     text = out.getvalue()
     assert "event=error" in text and "planner bug" in text
     assert "event=stop reason=error" in text
+
+
+# ------------------------------------------------------------------ the state machine
+
+
+def _following(p: dl.LoopParams, v: FakeVessel, plan: dl.MissionPlan) -> tuple[dl.LoopState, float]:
+    """Drive the loop with a vessel that obeys until it is FOLLOWING; the state and the time."""
+    st, _ = dl.set_mission(dl.initial_state(), plan, 0.0)
+    t = 0.0
+    while st.phase is not dl.Phase.FOLLOWING:
+        assert t < 5.0, st.phase
+        st, out = dl.step(st, p, t, dl.Pose(t, v.state), v.status(t), lambda s: (), Ticks())
+        v.apply(out, t)
+        v.advance(DT)
+        t = round(t + DT, 9)
+    return st, t
+
+
+def _in_phase(phase: dl.Phase) -> tuple[dl.LoopState, FakeVessel, float, dl.LoopParams]:
+    """A state in ``phase`` reached by stepping the loop (or adopting a mission), its vessel, the
+    time of the next step and the parameters."""
+    p = params("position")
+    v = FakeVessel(VesselState(8.0, 0.0, math.pi, 0.0, 0.0, 0.0))
+    plan = mission((-8.0, 0.0))
+    if phase is dl.Phase.IDLE:
+        return dl.initial_state(), v, 0.0, p
+    if phase is dl.Phase.ARRIVED:
+        st, _ = dl.set_mission(dl.initial_state(), mission((8.0, 0.0), start=1), 0.0)
+        return st, v, 0.0, p
+    if phase is dl.Phase.ENGAGING:
+        st, _ = dl.set_mission(dl.initial_state(), plan, 0.0)
+        st, _ = dl.step(st, p, 0.0, dl.Pose(0.0, v.state), v.status(0.0), lambda s: (), Ticks())
+        return st, v, DT, p  # the vessel has not answered the commands yet
+    st, t = _following(p, v, plan)
+    if phase is dl.Phase.STALE:
+        st, _ = dl.step(st, p, t + 1.5, dl.Pose(t, v.state), v.status(t + 1.5), lambda s: (), Ticks())
+        return st, v, t + 1.6, p
+    if phase is dl.Phase.OVERRIDDEN:
+        v.mode = dl.MODE_MANUAL
+        st, _ = dl.step(st, p, t, dl.Pose(t, v.state), v.status(t), lambda s: (), Ticks())
+        return st, v, round(t + DT, 9), p
+    return st, v, t, p
+
+
+def _fire(src: dl.Phase, cause: dl.Cause) -> tuple[dl.LoopState, tuple[dl.Transition, ...], list[str]]:
+    """Make ``cause`` happen in phase ``src``: the state after, the transitions and event names."""
+    st, v, t, p = _in_phase(src)
+    assert st.phase is src
+    if cause in (dl.Cause.MISSION, dl.Cause.MISSION_NONE, dl.Cause.MISSION_COMPLETE):
+        plan = {
+            dl.Cause.MISSION: mission((-8.0, 0.0)),
+            dl.Cause.MISSION_NONE: None,
+            dl.Cause.MISSION_COMPLETE: mission((-8.0, 0.0), start=1),
+        }[cause]
+        after, evs = dl.set_mission(st, plan, t)
+        return after, (dl.Transition(src, cause, after.phase),), [e.name for e in evs]
+    pose = dl.Pose(t, v.state)
+    if cause is dl.Cause.RECONNECTED:
+        v.epoch += 1
+        if src is dl.Phase.STALE:
+            pose = dl.Pose(t - 1.6, v.state)
+    elif cause is dl.Cause.TELEMETRY_STALE:
+        pose = dl.Pose(t - 1.5, v.state)
+    elif cause is dl.Cause.ENGAGED:
+        v.mode, v.armed = dl.MODE_GUIDED, True  # the vessel answers the commands
+        t = 0.3
+        pose = dl.Pose(t, v.state)
+    elif cause is dl.Cause.VESSEL_FAILSAFE:
+        v.mode, v.failsafe = dl.MODE_HOLD, True
+    elif cause is dl.Cause.REENGAGE:
+        # the loop's own HOLD (sent when the pose went stale) shows up after it re-engaged
+        st, _ = dl.step(st, p, t + 1.5, dl.Pose(t, v.state), v.status(t + 1.5), lambda s: (), Ticks())
+        t += 1.8
+        st, _ = dl.step(st, p, t, dl.Pose(t, v.state), v.status(t), lambda s: (), Ticks())
+        assert st.phase is dl.Phase.FOLLOWING
+        t = round(t + DT, 9)
+        v.mode = dl.MODE_HOLD
+        pose = dl.Pose(t, v.state)
+    elif cause is dl.Cause.OPERATOR_OVERRIDE:
+        v.mode = dl.MODE_MANUAL
+    elif cause is dl.Cause.OVERRIDE_END:
+        v.mode = dl.MODE_GUIDED
+    elif cause is dl.Cause.ARRIVED:
+        after, outs, _ = run(p, v, mission((-8.0, 0.0)), st=st, t0=t)
+        trs = tuple(tr for _, o in outs for tr in o.transitions)
+        return after, trs, [e.name for _, o in outs for e in o.events]
+    after, out = dl.step(st, p, t, pose, v.status(t), lambda s: (), Ticks())
+    return after, out.transitions, [e.name for e in out.events]
+
+
+@pytest.mark.parametrize(("src", "cause"), sorted(dl.TRANSITIONS), ids=lambda x: str(x))
+def test_every_transition_of_the_table_happens_with_its_event(src, cause):
+    dst = dl.TRANSITIONS[(src, cause)]
+    after, transitions, names = _fire(src, cause)
+    assert dl.Transition(src, cause, dst) in transitions
+    assert str(cause) in names  # the cause's event is emitted
+    # a step may go on in the new phase (ENGAGING -> FOLLOWING when the vessel is engaged already)
+    assert all(a.dst is b.src for a, b in itertools.pairwise(transitions))
+    assert after.phase is transitions[-1].dst
+
+
+def test_every_phase_has_a_handler_is_reachable_and_can_be_left():
+    assert set(dl.HANDLERS) == set(dl.Phase)
+    assert reachable(dl.Phase.IDLE) == set(dl.Phase)
+    for ph in dl.Phase:
+        assert {dst for (src, _), dst in dl.TRANSITIONS.items() if src is ph and dst is not ph}, ph
+    assert {c for _, c in dl.TRANSITIONS} == set(dl.Cause) == set(CAUSES)
+
+
+def test_a_pair_outside_the_table_is_refused():
+    with pytest.raises(KeyError):
+        transition(dl.Phase.IDLE, dl.Cause.ENGAGED)
+
+
+def test_docs_render_the_transition_table():
+    text = (Path(__file__).resolve().parents[1] / "docs" / "daemon.md").read_text(encoding="utf-8")
+    m = re.search(r"<!-- transitions:begin -->\n(.*?)\n<!-- transitions:end -->", text, re.S)
+    assert m, "docs/daemon.md has no transitions markers"
+    assert m.group(1).strip() == markdown_table().strip(), (
+        "docs/daemon.md transition table is stale: paste `python -m guidance_service.daemon.phases`"
+    )
+
+
+def test_a_fresh_pose_after_a_stale_gap_goes_on_to_following_in_the_same_step():
+    st, v, t, p = _in_phase(dl.Phase.STALE)
+    t += 0.2  # the heartbeat comes CONFIRM_DELAY_S after the loop's HOLD: the vessel is in GUIDED
+    st, out = dl.step(st, p, t, dl.Pose(t, v.state), v.status(t), lambda s: (), Ticks())
+    assert [(tr.src, tr.dst) for tr in out.transitions] == [
+        (dl.Phase.STALE, dl.Phase.ENGAGING),
+        (dl.Phase.ENGAGING, dl.Phase.FOLLOWING),
+    ]
+    assert st.phase is dl.Phase.FOLLOWING and out.setpoint is not None
+
+
+# ---- random input sequences
+
+
+_MODES = st_.sampled_from([None, dl.MODE_HOLD, dl.MODE_GUIDED, dl.MODE_MANUAL])
+_STEP = st_.fixed_dictionaries(
+    {
+        "dt": st_.sampled_from([0.05, 0.3, 0.3, 0.3, 0.5, 1.2]),
+        "pose": st_.sampled_from(["fresh"] * 6 + ["none", "stale"]),
+        "link_up": st_.sampled_from([True] * 7 + [False]),
+        "vessel": st_.sampled_from(["obey"] * 8 + ["deaf", "operator", "operator", "failsafe", "failsafe"]),
+        "mode": _MODES,
+        "armed": st_.booleans(),
+        "epoch": st_.sampled_from([0] * 9 + [1]),
+        "heartbeat": st_.sampled_from(["now"] * 5 + ["old"]),
+        "mission": st_.sampled_from(["keep"] * 20 + ["one", "near", "two", "clear", "complete"]),
+        "jump": st_.none() | st_.none() | st_.tuples(st_.floats(-9.0, 9.0), st_.floats(-9.0, 9.0)),
+    }
+)
+_CALM = st_.fixed_dictionaries(
+    {
+        "dt": st_.sampled_from([0.3, 0.5]),
+        "pose": st_.just("fresh"),
+        "link_up": st_.just(True),
+        "vessel": st_.just("obey"),
+        "mode": st_.none(),
+        "armed": st_.just(True),
+        "epoch": st_.just(0),
+        "heartbeat": st_.just("now"),
+        "mission": st_.just("keep"),
+        "jump": st_.none(),
+    }
+)
+#: a condition held for a number of steps (the mission, epoch and jump act on the first only)
+_SEGMENTS = st_.lists(st_.tuples(_STEP | _CALM, st_.integers(1, 12)), min_size=2, max_size=8)
+_PLANS = {
+    "one": mission((-8.0, 0.0)),
+    "near": mission((7.6, 0.0)),
+    "two": mission((7.6, 0.0), (7.6, 0.5)),
+    "clear": None,
+    "complete": mission((-8.0, 0.0), start=1),
+}
+
+
+def _state_view(st) -> dict:
+    """The reference's LoopState fields from either implementation."""
+    if isinstance(st, dl.LoopState):
+        pr, tk, en, rp, sa = st.progress, st.tracking, st.engagement, st.replanning, st.stats
+        return {
+            "phase": str(st.phase), "mission": pr.mission, "index": pr.index, "aim_index": pr.aim_index,
+            "passes": pr.passes, "progress_t": pr.progress_t, "arrived_t": pr.arrived_t,
+            "guidance": tk.guidance, "sigma": tk.sigma, "sigma_dot": tk.sigma_dot,
+            "last_pose_t": tk.last_pose_t, "ramp_t0": tk.ramp_t0, "setpoint": tk.setpoint,
+            "thrust": tk.thrust, "epoch": en.epoch, "resume_check": en.resume_check,
+            "settle_t0": en.settle_t0, "last_command_t": en.last_command_t,
+            "command_sent_t": en.command_sent_t, "hold_sent_t": en.hold_sent_t,
+            "hold_requests": en.hold_requests, "engaged_t": en.engaged_t,
+            "plan_retry_t": rp.plan_retry_t, "check_t": rp.check_t, "replan_t": rp.replan_t,
+            "snapshot": rp.snapshot, "snapshot_t": rp.snapshot_t, "picture": rp.picture,
+            "check_encounters": dict(rp.check_encounters), "encounters": rp.encounters,
+            "stats": (sa.planner.count, sa.planner.recent_us), "replans": sa.replans,
+            "stale_events": sa.stale_events, "overrides": sa.overrides, "restarts": sa.restarts,
+        }  # fmt: skip
+    view = {f: getattr(st, f) for f in st.__dataclass_fields__}
+    view["phase"] = str(st.phase)
+    view["check_encounters"] = dict(st.check_encounters)
+    view["stats"] = (st.stats.count, st.stats.recent_us)
+    return view
+
+
+def _output_view(out) -> tuple:
+    events = tuple((e.name, e.fields) for e in out.events)
+    return (out.setpoint, out.thrust, out.mode, out.arm, out.reached, out.progress_index, events)
+
+
+@settings(max_examples=100)
+@given(
+    mode=st_.sampled_from(["position", "thrust"]),
+    settle=st_.sampled_from([0.0, 0.5]),
+    obstacle=st_.booleans(),
+    first=st_.sampled_from(["one", "near", "two"]),
+    segments=_SEGMENTS,
+)
+def test_random_inputs_never_raise_and_behave_as_the_reference_loop(mode, settle, obstacle, first, segments):
+    """Pose present/absent/stale, link up/down, modes, arming, failsafe, epochs, missions set and
+    cleared: no exception, a phase of the enum, finite commands, and the reference's outputs and
+    state at every step."""
+    import loop_reference as ref
+
+    p = params(mode, settle_s=settle, command_retry_s=0.5)
+    ob = Obstacle("ts1", -2.0, 0.3, 0.1, 0.0, 1.5)
+    obstacles = (lambda t: (ob.predicted(t),)) if obstacle else (lambda t: ())
+    st, _ = dl.set_mission(dl.initial_state(), _PLANS[first], 0.0)
+    st_ref, _ = ref.set_mission(ref.initial_state(), _PLANS[first], 0.0)
+    timer, timer_ref = Ticks(), Ticks()
+    state = VesselState(8.0, 0.0, math.pi, 0.0, 0.0, 0.0)
+    t, epoch, last_pose = 0.0, 1, None
+    custom_mode, armed, failsafe = dl.MODE_HOLD, False, False
+    steps = [k if i == 0 else {**k, "mission": "keep", "epoch": 0, "jump": None}
+             for k, n in segments for i in range(n)]  # fmt: skip
+    for k in steps:
+        if k["mission"] != "keep":
+            st, evs = dl.set_mission(st, _PLANS[k["mission"]], t)
+            st_ref, evs_ref = ref.set_mission(st_ref, _PLANS[k["mission"]], t)
+            assert [(e.name, e.fields) for e in evs] == [(e.name, e.fields) for e in evs_ref]
+        if k["jump"] is not None:
+            state = VesselState(k["jump"][0], k["jump"][1], 0.5, 0.1, 0.0, 0.0)
+        epoch += k["epoch"]
+        if k["vessel"] == "operator":
+            custom_mode, armed = k["mode"], k["armed"]
+        elif k["vessel"] == "failsafe":
+            custom_mode, failsafe = dl.MODE_HOLD, True
+        if k["pose"] == "fresh" or (last_pose is None and k["pose"] == "stale"):
+            last_pose = dl.Pose(t, state)
+        pose = None if k["pose"] == "none" else last_pose
+        hb = t if k["heartbeat"] == "now" else t - 2.0
+        vessel = dl.VesselStatus(k["link_up"], custom_mode, armed, failsafe, epoch, hb)
+        st, out = dl.step(st, p, t, pose, vessel, obstacles, timer)
+        st_ref, out_ref = ref.step(st_ref, p, t, pose, vessel, obstacles, timer_ref)
+        assert st.phase in set(dl.Phase)
+        assert all(tr.dst is dl.TRANSITIONS[(tr.src, tr.cause)] for tr in out.transitions)
+        for sp in (out.setpoint, st.tracking.setpoint):
+            if sp is not None:
+                assert all(math.isfinite(x) for x in (sp.north_m, sp.east_m, sp.velocity_north_mps,
+                           sp.velocity_east_mps, sp.heading_rad, sp.yaw_rate_rps))  # fmt: skip
+        for th in (out.thrust, st.tracking.thrust):
+            if th is not None:
+                assert all(-1000 <= x <= 1000 for x in (th.x, th.y, th.r))
+                assert all(math.isfinite(x) for x in th.tau)
+        assert _output_view(out) == _output_view(out_ref)
+        assert _state_view(st) == _state_view(st_ref)
+        if k["vessel"] != "deaf":  # the vessel applies what it was told
+            if out.mode is not None:
+                custom_mode, failsafe = out.mode, False
+            armed = out.arm if out.arm is not None else armed
+        if out.setpoint is not None and custom_mode == dl.MODE_GUIDED and armed:
+            sp = out.setpoint
+            state = VesselState(sp.north_m, sp.east_m, sp.heading_rad, 0.2, 0.0, sp.yaw_rate_rps)
+        t = round(t + k["dt"], 9)

@@ -1,6 +1,6 @@
 """The daemon's loop step at 20 Hz in thrust mode with 100 live tracks (in-process, fake links).
 
-Targets (issue 5): step CPU time p99 <= 5 ms, under 0.1 % missed cycles over a 10-minute soak,
+Targets: step CPU time p99 <= 5 ms, under 0.1 % missed cycles over a 10-minute soak,
 RSS <= 150 MB.
 
 One *step* is what ``guidance-service`` does per pose sample: drain the track queue into the

@@ -15,6 +15,7 @@ from hypothesis import strategies as st_
 from guidance_service.allocation.qp import QpAllocator
 from guidance_service.control.params import ControllerParams
 from guidance_service.daemon import loop as dl
+from guidance_service.daemon import phases
 from guidance_service.daemon.mission_store import (
     Progress,
     load_progress,
@@ -22,7 +23,6 @@ from guidance_service.daemon.mission_store import (
     save_progress,
     targets_signature,
 )
-from guidance_service.daemon.phases import CAUSES, markdown_table, reachable, transition
 from guidance_service.daemon.vessel_link import (
     MissionDownload,
     PoseTracker,
@@ -766,22 +766,22 @@ def test_every_transition_of_the_table_happens_with_its_event(src, cause):
 
 def test_every_phase_has_a_handler_is_reachable_and_can_be_left():
     assert set(dl.HANDLERS) == set(dl.Phase)
-    assert reachable(dl.Phase.IDLE) == set(dl.Phase)
+    assert phases.reachable(dl.Phase.IDLE) == set(dl.Phase)
     for ph in dl.Phase:
         assert {dst for (src, _), dst in dl.TRANSITIONS.items() if src is ph and dst is not ph}, ph
-    assert {c for _, c in dl.TRANSITIONS} == set(dl.Cause) == set(CAUSES)
+    assert {c for _, c in dl.TRANSITIONS} == set(dl.Cause) == set(phases.CAUSES)
 
 
 def test_a_pair_outside_the_table_is_refused():
     with pytest.raises(KeyError):
-        transition(dl.Phase.IDLE, dl.Cause.ENGAGED)
+        phases.transition(dl.Phase.IDLE, dl.Cause.ENGAGED)
 
 
 def test_docs_render_the_transition_table():
     text = (Path(__file__).resolve().parents[1] / "docs" / "daemon.md").read_text(encoding="utf-8")
     m = re.search(r"<!-- transitions:begin -->\n(.*?)\n<!-- transitions:end -->", text, re.S)
     assert m, "docs/daemon.md has no transitions markers"
-    assert m.group(1).strip() == markdown_table().strip(), (
+    assert m.group(1).strip() == phases.markdown_table().strip(), (
         "docs/daemon.md transition table is stale: paste `python -m guidance_service.daemon.phases`"
     )
 

@@ -21,12 +21,8 @@ within ``timeouts.shutdown_s`` + the time to close the Zenoh session (under 2 s)
 Logs: one line per event on stderr, always carrying the vessel id: ``logfmt``
 (``ts=... level=info vessel=cse1 event=plan k=3 wp_n=5.0 ...``) or ``json``.
 
-Main loop (one thread; Zenoh callbacks only queue track payloads): wait for the MAVLink socket
-(at most one tick), read everything, send the heartbeat and periodic requests, drain the track
-queue into the track table (bounded: ``tracks.drain_max_items`` and 2 ms), run one loop step
-(:func:`guidance_service.daemon.loop.step`) for each new pose sample - or on a tick of 0.1 s of
-daemon-clock time when none arrives -, send what it returns, publish telemetry at the
-configured wall-clock rates.
+:class:`Daemon` is the I/O shell around the pure loop (:func:`guidance_service.daemon.loop.step`);
+its main loop is described in ``docs/daemon.md``.
 """
 
 from __future__ import annotations

@@ -29,16 +29,16 @@ from dataclasses import replace
 
 from benchmarks.harness import Case
 from guidance_service.allocation.qp import QpAllocator
+from guidance_service.bus.subscribers import IngestQueue
 from guidance_service.control.params import ControllerParams
 from guidance_service.daemon import loop as dl
+from guidance_service.geodesy import GeodeticOrigin
 from guidance_service.guidance.stepwise import GuidanceParams
-from guidance_service.links.mavlink import mavlink
-from guidance_service.links.track_subscriber import IngestQueue
+from guidance_service.mavlink.dialect import mavlink
 from guidance_service.models.cse1 import CSE1_MODEL, VesselState
 from guidance_service.models.integrators import rk4_step
 from guidance_service.tracks import TrackTable, TrackTableParams
 from guidance_service.wire.codec import encode_track, track_from_obstacle
-from guidance_service.wire.geo import GeodeticOrigin
 from guidance_service.wire.track_pb2 import TimeBase
 from guidance_service.world import Obstacle
 

@@ -37,10 +37,10 @@ from guidance_service.dashboard.server import dumps, sse_event
 from guidance_service.dashboard.view_model import DashboardModel
 from guidance_service.encounters.types import Encounter, Role, Side, Situation
 from guidance_service.guidance.stepwise import GuidanceState
-from guidance_service.links import telemetry_messages as tm
 from guidance_service.models.cse1 import VesselState
 from guidance_service.paths.params import PathParams
 from guidance_service.paths.path import Path as BezierPath
+from guidance_service.wire import telemetry as tm
 from guidance_service.wire.codec import encode_message, encode_track, track_from_obstacle
 from guidance_service.wire.track_pb2 import TimeBase
 from guidance_service.world import Obstacle
@@ -165,7 +165,7 @@ class _Feeder(threading.Thread):
         super().__init__(daemon=True)
         import zenoh
 
-        from guidance_service.links.zenoh_session import open_session
+        from guidance_service.bus.session import open_session
 
         self.session = open_session("peer", [], [endpoint])
         self.n_tracks = n_tracks

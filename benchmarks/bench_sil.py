@@ -22,7 +22,8 @@ import sys
 import threading
 
 from benchmarks.harness import Case
-from guidance_service.links.mavlink import mavlink, open_endpoints
+from guidance_service.mavlink.dialect import mavlink
+from guidance_service.mavlink.endpoint import open_endpoints
 from sil_vessel.clock import Pacer
 from sil_vessel.config import config_from_mapping
 from sil_vessel.core import SilCore

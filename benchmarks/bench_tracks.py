@@ -14,10 +14,10 @@ import math
 import random
 
 from benchmarks.harness import Case
-from guidance_service.links.track_subscriber import IngestQueue
+from guidance_service.bus.subscribers import IngestQueue
+from guidance_service.geodesy import GeodeticOrigin, ned_to_geodetic
 from guidance_service.tracks import TrackTable, TrackTableParams
 from guidance_service.wire.codec import encode_track_json, track_from_obstacle
-from guidance_service.wire.geo import GeodeticOrigin, ned_to_geodetic
 from guidance_service.wire.track_pb2 import Track
 from guidance_service.world import Obstacle
 

@@ -8,6 +8,7 @@ of one plant step with nothing due should cost ~1 us and a report ~tens of us.
 from __future__ import annotations
 
 from benchmarks.harness import Case
+from guidance_service.geodesy import GeodeticOrigin
 from guidance_service.sim.scenario import ObstacleSpec
 from guidance_service.wire.codec import (
     decode_track,
@@ -16,7 +17,6 @@ from guidance_service.wire.codec import (
     obstacle_from_track,
     track_from_obstacle,
 )
-from guidance_service.wire.geo import GeodeticOrigin
 from guidance_service.world import Obstacle
 from sil_vessel.traffic import TrafficModel
 

@@ -45,7 +45,7 @@ PROG = "demo"
 
 def build_parser() -> argparse.ArgumentParser:
     """The demo's argument parser (errors: one line, exit status 2)."""
-    from guidance_service.links.cli_common import OneLineArgumentParser
+    from guidance_service.cli.common import OneLineArgumentParser
 
     p = OneLineArgumentParser(prog="python -m guidance_service.demo", description=__doc__.split("\n")[0])
     p.add_argument(
@@ -73,7 +73,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the demo (module docstring); returns the exit status."""
-    from guidance_service.links.cli_common import fail
+    from guidance_service.cli.common import fail
 
     args = build_parser().parse_args(argv)
     if not 0.1 <= args.speedup <= 100.0:

@@ -363,7 +363,7 @@ class Recorder(threading.Thread):
         MAV_FRAME_GLOBAL_RELATIVE_ALT_INT at the points' latitude/longitude (what QGroundControl
         and Mission Planner upload)."""
         if origin is not None:
-            from guidance_service.wire.geo import GeodeticOrigin, ned_to_geodetic
+            from guidance_service.geodesy import GeodeticOrigin, ned_to_geodetic
 
             o = GeodeticOrigin(*origin)
             points = [ned_to_geodetic(o, n, e) for n, e in points_ned]

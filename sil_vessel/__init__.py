@@ -6,6 +6,6 @@ Pure core: :mod:`~sil_vessel.autopilot` (modes, arming, failsafe, setpoint valid
 :mod:`~sil_vessel.core` (plant + allocator + all of the above, stepped in simulated time),
 :mod:`~sil_vessel.traffic` (the scenario's obstacles as tracks). Edges:
 :mod:`~sil_vessel.clock` (pacing), :mod:`~sil_vessel.config` and :mod:`~sil_vessel.main` (the CLI);
-the pymavlink endpoints and signing are :mod:`guidance_service.links.mavlink`, shared with
+the pymavlink endpoints and signing are :mod:`guidance_service.mavlink.endpoint`, shared with
 ``guidance-service``.
 """

@@ -6,11 +6,11 @@ raises :class:`~guidance_service.params.ParamError` (one line naming the key) fo
 bad values. ``deploy/sil-vessel.example.toml`` documents every key with its default.
 
 Tables: ``[mavlink]`` (endpoints, ids, signing), ``[origin]`` (geodetic origin of the local NED
-frame, :class:`~guidance_service.wire.geo.GeodeticOrigin`), ``[sim]`` (speedup, plant/control
+frame, :class:`~guidance_service.geodesy.GeodeticOrigin`), ``[sim]`` (speedup, plant/control
 rates, start pose, scenario), ``[autopilot]`` (failsafe and setpoint limits),
 ``[station_keeping]`` (the onboard DP controller, see :mod:`sil_vessel.station_keeping`),
 ``[telemetry]`` (default stream rates), ``[zenoh]``
-(:class:`~guidance_service.links.zenoh_session.ZenohParams`, shared with ``guidance-service``)
+(:class:`~guidance_service.bus.session.ZenohParams`, shared with ``guidance-service``)
 and ``[traffic]`` (:class:`~sil_vessel.traffic.TrafficParams`, the simulated AIS-like tracks).
 """
 
@@ -21,11 +21,12 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from guidance_service.links.mavlink import check_connection_string, check_message_names
-from guidance_service.links.zenoh_session import ZenohParams
+from guidance_service.bus.session import ZenohParams
+from guidance_service.geodesy import GeodeticOrigin
+from guidance_service.mavlink.dialect import check_message_names
+from guidance_service.mavlink.endpoint import check_connection_string
 from guidance_service.params.load import read_toml
 from guidance_service.params.schema import ParamError, field_spec, from_mapping
-from guidance_service.wire.geo import GeodeticOrigin
 from sil_vessel.traffic import TrafficParams
 
 
@@ -49,7 +50,7 @@ def parse_speedup(value: Any) -> float:
 
 @dataclass(frozen=True, slots=True)
 class MavlinkConfig:
-    """``[mavlink]``: endpoints (:func:`~guidance_service.links.mavlink.check_connection_string`), identity
+    """``[mavlink]``: endpoints (:func:`~guidance_service.mavlink.endpoint.check_connection_string`), identity
     and MAVLink 2 signing."""
 
     endpoints: tuple[str, ...] = field_spec(

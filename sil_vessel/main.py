@@ -33,7 +33,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from guidance_service.links.cli_common import (
+from guidance_service.cli.common import (
     OneLineArgumentParser,
     add_link_flags,
     describe_error,
@@ -123,7 +123,7 @@ def run_loop(
     stop: threading.Event | None = None,
 ) -> RunStats:
     """Run the I/O loop until ``stop`` is set or ``duration_steps`` steps (0 = forever)."""
-    from guidance_service.links.mavlink import Received
+    from guidance_service.mavlink.endpoint import Received
     from guidance_service.world import OwnShip
 
     stop = stop or threading.Event()
@@ -199,7 +199,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ParamError as err:
         return fail(PROG, describe_error(err, overrides, FLAG_KEYS))
 
-    from guidance_service.links.mavlink import open_endpoints
+    from guidance_service.mavlink.endpoint import open_endpoints
     from sil_vessel.clock import Pacer
     from sil_vessel.core import SilCore
 
@@ -219,7 +219,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     stop = threading.Event()
     try:
         if cfg.zenoh.listen or cfg.zenoh.connect:
-            from guidance_service.links.zenoh_session import ZenohOpenError
+            from guidance_service.bus.session import ZenohOpenError
             from sil_vessel.traffic import TrafficModel, TrafficPublisher
 
             try:

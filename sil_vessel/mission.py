@@ -39,7 +39,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from guidance_service.links.mavlink import mavlink
+from guidance_service.mavlink.dialect import mavlink
 
 MAV_CMD_NAV_WAYPOINT = 16
 MAV_CMD_DO_SET_MISSION_CURRENT = 224

@@ -40,7 +40,7 @@ from typing import Any
 import pymap3d
 
 from guidance_service.frames import body_to_ned, wrap_2pi, wrap_pi
-from guidance_service.links.mavlink import mavlink
+from guidance_service.mavlink.dialect import mavlink
 from guidance_service.models.cse1 import VesselState
 from sil_vessel.config import TelemetryConfig
 

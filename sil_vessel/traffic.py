@@ -29,16 +29,18 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from guidance_service.links.keys import DEFAULT_TRACKS_PREFIX, check_chunk, check_prefix, track_key
+from guidance_service.bus.keys import track_key
+from guidance_service.geodesy import GeodeticOriginLike
+from guidance_service.identifiers import check_chunk, check_prefix
 from guidance_service.params.schema import ParamError, field_spec
 from guidance_service.sim.scenario import ObstacleSpec, Scenario
+from guidance_service.tracks.params import DEFAULT_TRACKS_PREFIX
 from guidance_service.wire.codec import (
     encode_track,
     encode_track_json,
     track_from_obstacle,
     track_identity,
 )
-from guidance_service.wire.geo import GeodeticOriginLike
 from guidance_service.wire.track_pb2 import NavigationalStatus, TimeBase, Track
 from guidance_service.world import Obstacle, OwnShip
 
@@ -279,7 +281,7 @@ class TrafficModel:
 class TrafficPublisher:
     """Puts a :class:`TrafficModel`'s due tracks on Zenoh. Never raises on a put failure.
 
-    ``session`` is an open ``zenoh.Session`` (see ``guidance_service.links.zenoh_session``).
+    ``session`` is an open ``zenoh.Session`` (see ``guidance_service.bus.session``).
     ``encoding`` is ``"protobuf"`` (default) or ``"json"`` (the proto3 JSON mapping, for
     debugging). Counters: ``published``, ``put_failures``, ``last_error``.
     """

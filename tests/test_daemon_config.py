@@ -20,7 +20,7 @@ from guidance_service.daemon.config import (
     table_names,
     to_toml,
 )
-from guidance_service.links.mavlink import check_connection_string
+from guidance_service.mavlink.endpoint import check_connection_string
 from guidance_service.params.schema import ParamError, describe
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -17,19 +17,19 @@ from guidance_service.daemon.mission_store import (
     save_progress,
     targets_signature,
 )
-from guidance_service.daemon.vessel_link import (
+from guidance_service.frames import ned_to_body
+from guidance_service.geodesy import GeodeticOrigin, ned_to_geodetic
+from guidance_service.guidance.stepwise import GuidanceParams
+from guidance_service.mavlink.dialect import mavlink
+from guidance_service.mavlink.vessel_link import (
     MissionDownload,
     PoseTracker,
     VesselClock,
     item_point,
     targets_from_items,
 )
-from guidance_service.frames import ned_to_body
-from guidance_service.guidance.stepwise import GuidanceParams
-from guidance_service.links.mavlink import mavlink
 from guidance_service.models.cse1 import CSE1_MODEL, VesselState
 from guidance_service.models.integrators import rk4_step
-from guidance_service.wire.geo import GeodeticOrigin, ned_to_geodetic
 from guidance_service.world import Obstacle
 
 DT = 0.05  # 20 Hz

@@ -24,18 +24,18 @@ from pathlib import Path
 
 import pytest
 
+from guidance_service.bus.publishers import TelemetryPublisher
+from guidance_service.bus.session import open_session
 from guidance_service.dashboard.server import DashboardServer, main, parse_http, render_png
 from guidance_service.dashboard.view_model import DashboardModel
 from guidance_service.encounters.types import Encounter, Role, Side, Situation
 from guidance_service.guidance.stepwise import GuidanceState
-from guidance_service.links import telemetry_messages as tm
-from guidance_service.links.telemetry import TelemetryPublisher
-from guidance_service.links.zenoh_session import open_session
 from guidance_service.models.cse1 import VesselState
 from guidance_service.paths.params import PathParams
 from guidance_service.paths.path import Path as BezierPath
 from guidance_service.sil_run import Proc, free_port, run_sil_scenario
 from guidance_service.sim.scenario import ObstacleSpec
+from guidance_service.wire import telemetry as tm
 from sil_vessel.traffic import TrafficModel, TrafficPublisher
 
 zenoh = pytest.importorskip("zenoh")

@@ -23,11 +23,11 @@ from guidance_service.dashboard.view_model import (
 )
 from guidance_service.encounters.types import Encounter, Role, Side, Situation
 from guidance_service.guidance.stepwise import GuidanceState
-from guidance_service.links import telemetry_messages as tm
 from guidance_service.models.cse1 import VesselState
 from guidance_service.params.schema import ParamError
 from guidance_service.paths.params import PathParams
 from guidance_service.paths.path import Path
+from guidance_service.wire import telemetry as tm
 from guidance_service.wire import telemetry_pb2 as pb
 from guidance_service.wire.codec import encode_message, encode_message_json, encode_track, track_from_obstacle
 from guidance_service.wire.track_pb2 import TimeBase

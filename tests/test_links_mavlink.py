@@ -1,4 +1,4 @@
-"""guidance_service.links.mavlink / cli_common: the MAVLink and command-line pieces shared by
+"""guidance_service.mavlink.endpoint / cli_common: the MAVLink and command-line pieces shared by
 ``guidance-service`` and ``sil-vessel``, and the dependency direction (product -> simulator never)."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from guidance_service.links.cli_common import (
+from guidance_service.cli.common import (
     OneLineArgumentParser,
     add_link_flags,
     describe_error,
@@ -18,7 +18,8 @@ from guidance_service.links.cli_common import (
     link_flag_keys,
     load_signing_key,
 )
-from guidance_service.links.mavlink import NET_SCHEMES, check_connection_string, check_message_name
+from guidance_service.mavlink.dialect import check_message_name
+from guidance_service.mavlink.endpoint import NET_SCHEMES, check_connection_string
 from guidance_service.params.schema import ParamError
 
 ROOT = Path(__file__).resolve().parents[1]

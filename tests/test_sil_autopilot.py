@@ -10,7 +10,7 @@ import math
 
 import pytest
 
-from guidance_service.links.mavlink import mavlink
+from guidance_service.mavlink.dialect import mavlink
 from guidance_service.models.cse1 import CSE1_MODEL, VesselState
 from sil_vessel import autopilot as ap
 from sil_vessel.autopilot import AutopilotParams, Mode

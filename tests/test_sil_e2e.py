@@ -260,7 +260,7 @@ def test_signing_with_a_wrong_key_means_no_motion_and_the_right_key_works(tmp_pa
 def test_a_flood_of_malformed_tracks_neither_slows_nor_kills_the_daemon(tmp_path):
     import zenoh
 
-    from guidance_service.links.zenoh_session import open_session
+    from guidance_service.bus.session import open_session
     from guidance_service.wire.track_pb2 import Track
 
     sent = {"n": 0}
@@ -343,7 +343,7 @@ def hub_endpoint(tmp_path) -> Iterator[tuple[str, list[Proc], object]]:
 
 @pytest.mark.timeout(150)
 def test_after_a_zenoh_router_restart_tracks_and_telemetry_resume(tmp_path, hub_endpoint):
-    from guidance_service.links.zenoh_session import open_session
+    from guidance_service.bus.session import open_session
     from guidance_service.wire import telemetry_pb2 as pb
     from guidance_service.wire.codec import decode_message
 
@@ -495,7 +495,7 @@ def test_a_restarted_daemon_resumes_the_mission_where_it_was(tmp_path):
 def test_sigterm_holds_and_exits_0_with_status_own_track_and_a_readable_tlog(tmp_path):
     from pymavlink import mavutil
 
-    from guidance_service.links.zenoh_session import open_session
+    from guidance_service.bus.session import open_session
     from guidance_service.wire import telemetry_pb2 as pb
     from guidance_service.wire.codec import decode_message, decode_track
 

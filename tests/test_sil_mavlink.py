@@ -24,7 +24,7 @@ import pytest
 os.environ["MAVLINK20"] = "1"
 from pymavlink import mavutil
 
-from guidance_service.links.mavlink import mavlink
+from guidance_service.mavlink.dialect import mavlink
 
 pytestmark = [pytest.mark.sil, pytest.mark.timeout(120)]
 
@@ -415,7 +415,7 @@ def test_mission_upload_and_download_over_udp(start_vessel, clients):
 
 def test_zenoh_subscriber_receives_the_traffic_tracks(start_vessel, tmp_path):
     pytest.importorskip("zenoh")
-    from guidance_service.links.zenoh_session import open_session
+    from guidance_service.bus.session import open_session
     from guidance_service.wire.codec import decode_track
 
     scenario = tmp_path / "traffic.toml"

@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 os.environ["MAVLINK20"] = "1"
 from pymavlink import mavutil
 
-from guidance_service.links.mavlink import mavlink
+from guidance_service.mavlink.dialect import mavlink
 from sil_vessel import autopilot as ap
 from sil_vessel import parameters as pm
 from sil_vessel.config import config_from_mapping

@@ -7,12 +7,12 @@ import math
 
 import pytest
 
-from guidance_service.links.mavlink import (
+from guidance_service.mavlink.dialect import mavlink
+from guidance_service.mavlink.endpoint import check_connection_string
+from guidance_service.mavlink.signing import (
     SignatureVerifier,
-    check_connection_string,
     frame_signature,
     is_signed_frame,
-    mavlink,
     read_signing_key,
     signing_timestamp_now,
 )

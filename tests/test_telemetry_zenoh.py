@@ -15,11 +15,21 @@ from collections.abc import Callable, Iterator
 
 import pytest
 
+from guidance_service.bus import keys
+from guidance_service.bus.publishers import TelemetryPublisher, session_bus_up
+from guidance_service.bus.session import ZenohOpenError, open_session
+from guidance_service.bus.subscribers import TrackSubscriber
 from guidance_service.encounters.types import Encounter, Role, Side, Situation
+from guidance_service.geodesy import GeodeticOrigin, geodetic_to_ned
 from guidance_service.guidance.stepwise import GuidanceState
-from guidance_service.links import keys
-from guidance_service.links.telemetry import TelemetryPublisher, session_bus_up
-from guidance_service.links.telemetry_messages import (
+from guidance_service.models.cse1 import VesselState
+from guidance_service.paths.params import PathParams
+from guidance_service.paths.path import Path
+from guidance_service.sim.scenario import ObstacleSpec
+from guidance_service.tracks import TrackTable, TrackTableParams
+from guidance_service.wire import telemetry_pb2 as pb
+from guidance_service.wire.codec import decode_message
+from guidance_service.wire.telemetry import (
     LinkStatus,
     SetpointValues,
     duration_stats,
@@ -31,16 +41,6 @@ from guidance_service.links.telemetry_messages import (
     state_message,
     status_message,
 )
-from guidance_service.links.track_subscriber import TrackSubscriber
-from guidance_service.links.zenoh_session import ZenohOpenError, open_session
-from guidance_service.models.cse1 import VesselState
-from guidance_service.paths.params import PathParams
-from guidance_service.paths.path import Path
-from guidance_service.sim.scenario import ObstacleSpec
-from guidance_service.tracks import TrackTable, TrackTableParams
-from guidance_service.wire import telemetry_pb2 as pb
-from guidance_service.wire.codec import decode_message
-from guidance_service.wire.geo import GeodeticOrigin, geodetic_to_ned
 from guidance_service.wire.track_pb2 import TimeBase
 from sil_vessel.traffic import TrafficModel, TrafficPublisher
 

@@ -10,7 +10,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from guidance_service.links.track_subscriber import IngestQueue
+from guidance_service.bus.subscribers import IngestQueue
+from guidance_service.geodesy import GeodeticOrigin, geodetic_to_ned, ned_to_geodetic
 from guidance_service.params.schema import ParamError, from_mapping
 from guidance_service.tracks import REASONS, RejectionCounts, TrackTable, TrackTableParams
 from guidance_service.tracks.table import AIS_SPEED_NOT_AVAILABLE_MPS
@@ -20,7 +21,6 @@ from guidance_service.wire.codec import (
     encode_track_json,
     track_from_obstacle,
 )
-from guidance_service.wire.geo import GeodeticOrigin, geodetic_to_ned, ned_to_geodetic
 from guidance_service.wire.track_pb2 import TimeBase, Track
 from guidance_service.world import Obstacle
 

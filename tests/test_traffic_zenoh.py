@@ -12,18 +12,18 @@ from collections.abc import Callable, Iterator
 
 import pytest
 
-from guidance_service.links import keys
-from guidance_service.links.zenoh_session import (
+from guidance_service.bus import keys
+from guidance_service.bus.session import (
     ZenohOpenError,
     ZenohParams,
     open_session,
     parse_endpoint,
     zenoh_config,
 )
+from guidance_service.geodesy import GeodeticOrigin
 from guidance_service.params.schema import ParamError, from_mapping
 from guidance_service.sim.scenario import ObstacleSpec, Scenario, scenario_from_mapping
 from guidance_service.wire.codec import WireDecodeError, decode_track, obstacle_from_track
-from guidance_service.wire.geo import GeodeticOrigin
 from guidance_service.wire.track_pb2 import NavigationalStatus, TimeBase, Track
 from guidance_service.world import OwnShip
 from sil_vessel.traffic import TrafficModel, TrafficParams, TrafficPublisher

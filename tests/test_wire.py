@@ -11,7 +11,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from guidance_service.links import keys
+from guidance_service.bus import keys
+from guidance_service.geodesy import GeodeticOrigin, geodetic_to_ned, ned_to_geodetic
 from guidance_service.wire import codec, generate, telemetry_pb2, track_pb2
 from guidance_service.wire.codec import (
     WireDecodeError,
@@ -25,7 +26,6 @@ from guidance_service.wire.codec import (
     track_from_obstacle,
     track_identity,
 )
-from guidance_service.wire.geo import GeodeticOrigin, geodetic_to_ned, ned_to_geodetic
 from guidance_service.wire.telemetry_pb2 import (
     Encounter,
     Encounters,

@@ -5,7 +5,7 @@ The daemon runs the same core as ``guidance-sim`` (stepwise guidance of
 :mod:`guidance_service.control.backstepping`), fed by real links instead of an in-process world:
 
 * :mod:`~guidance_service.daemon.config`: the one TOML file, typed and validated;
-* :mod:`~guidance_service.daemon.vessel_link`: the MAVLink 2 edge to the autopilot;
+* :mod:`~guidance_service.mavlink.vessel_link`: the MAVLink 2 edge to the autopilot;
 * :mod:`~guidance_service.daemon.loop`: the planning/control loop (pure core, clock injected);
 * :mod:`~guidance_service.daemon.mission_store`: resume after a restart;
 * :mod:`~guidance_service.daemon.main`: the command line, signals, logs.

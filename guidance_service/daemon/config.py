@@ -37,11 +37,13 @@ from dataclasses import dataclass, fields, is_dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from guidance_service.bus.keys import DEFAULT_VESSELS_PREFIX
+from guidance_service.bus.session import ZenohParams
 from guidance_service.control.params import ControllerParams
 from guidance_service.guidance.stepwise import GuidanceParams
-from guidance_service.links.keys import DEFAULT_VESSELS_PREFIX, check_chunk, check_prefix
-from guidance_service.links.mavlink import check_connection_string, check_message_names
-from guidance_service.links.zenoh_session import ZenohParams
+from guidance_service.identifiers import check_chunk, check_prefix
+from guidance_service.mavlink.dialect import check_message_names
+from guidance_service.mavlink.endpoint import check_connection_string
 from guidance_service.params.load import read_toml
 from guidance_service.params.schema import ParamError, describe, field_spec, from_mapping, to_mapping
 from guidance_service.tracks.params import TrackTableParams

@@ -47,7 +47,7 @@ from typing import Any, TextIO
 from guidance_service import planners
 from guidance_service.autopilot.modes import MODE_HOLD
 from guidance_service.autopilot.records import MissionPlan, Target
-from guidance_service.links.cli_common import (
+from guidance_service.cli.common import (
     OneLineArgumentParser,
     add_link_flags,
     describe_error,
@@ -233,8 +233,8 @@ class Daemon:
         z = self.cfg.zenoh
         if not (z.listen or z.connect):
             return
-        from guidance_service.links.telemetry import TelemetryPublisher
-        from guidance_service.links.track_subscriber import TrackSubscriber
+        from guidance_service.bus.publishers import TelemetryPublisher
+        from guidance_service.bus.subscribers import TrackSubscriber
         from guidance_service.tracks.table import TrackTable
 
         self.session = z.open()
@@ -252,7 +252,7 @@ class Daemon:
         )
 
     def _status(self) -> Any:  # runs on a Zenoh thread: reads only attributes replaced atomically
-        from guidance_service.links.telemetry_messages import status_message
+        from guidance_service.wire.telemetry import status_message
 
         return status_message(
             self.cfg.vessel_id,
@@ -303,7 +303,7 @@ class Daemon:
     # ---- the loop ---------------------------------------------------------------------
     def run(self, stop: threading.Event) -> int:
         from guidance_service.daemon import loop
-        from guidance_service.daemon.vessel_link import VesselLink
+        from guidance_service.mavlink.vessel_link import VesselLink
 
         cfg = self.cfg
         self._config_json = json.dumps(to_mapping(cfg), sort_keys=True, separators=(",", ":"), default=str)
@@ -473,7 +473,7 @@ class Daemon:
     ) -> None:
         if self.telemetry is None:
             return
-        from guidance_service.links import telemetry_messages as tm
+        from guidance_service.wire import telemetry as tm
 
         cfg = self.cfg
         link = self.link
@@ -549,7 +549,7 @@ class Daemon:
             self.log.emit("telemetry_error", level="warning", error=str(exc))
 
     def _health(self, st: Any, stamp: float, wall: float) -> Any:
-        from guidance_service.links import telemetry_messages as tm
+        from guidance_service.wire import telemetry as tm
 
         link = self.link
         links = {

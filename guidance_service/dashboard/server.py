@@ -8,7 +8,7 @@
                        [--snapshot FILE.png] [--snapshot-after S]
 
 * **Zenoh**: one session (peer by default, multicast and gossip scouting off, see
-  :mod:`guidance_service.links.zenoh_session`) subscribed to ``seaguide/vessels/**`` and
+  :mod:`guidance_service.bus.session`) subscribed to ``seaguide/vessels/**`` and
   ``seaguide/tracks/**``. The Zenoh callbacks decode each sample into the
   :class:`~guidance_service.dashboard.view_model.DashboardModel` under a lock (a few tens of
   microseconds each). Topology: a peer receives what its direct neighbours publish; to see
@@ -52,9 +52,9 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from guidance_service.cli.common import OneLineArgumentParser
 from guidance_service.dashboard.view_model import RISK_COLORS, DashboardModel, DashboardParams
 from guidance_service.frames import body_to_ned, rad
-from guidance_service.links.cli_common import OneLineArgumentParser
 from guidance_service.params.schema import ParamError
 
 PROG = "guidance-dashboard"
@@ -780,7 +780,7 @@ def _error(message: str, status: int) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the dashboard (module docstring)."""
     args = build_parser().parse_args(argv)
-    from guidance_service.links.zenoh_session import ZenohOpenError, open_session, zenoh_config
+    from guidance_service.bus.session import ZenohOpenError, open_session, zenoh_config
 
     try:
         params = params_from_args(args)

@@ -63,8 +63,7 @@ from typing import Any
 
 from google.protobuf.message import Message
 
-from guidance_service.frames import rad
-from guidance_service.links.keys import (
+from guidance_service.bus.keys import (
     DEFAULT_TRACKS_PREFIX,
     DEFAULT_VESSELS_PREFIX,
     TELEMETRY_TOPICS,
@@ -72,6 +71,7 @@ from guidance_service.links.keys import (
     check_prefix,
     parse_track_key,
 )
+from guidance_service.frames import rad
 from guidance_service.params.schema import ParamError, field_spec
 from guidance_service.paths.bezier import BezierCurve
 from guidance_service.wire import telemetry_pb2 as pb

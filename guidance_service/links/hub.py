@@ -8,7 +8,7 @@ module opens such a session and keeps it up until SIGTERM or SIGINT::
 
 It prints one line ``READY <endpoint> ...`` on stdout (flushed) once the session is open, and
 exits 0 after a signal; 1 when the session cannot be opened (e.g. the port is in use); 2 for bad
-arguments. The configuration follows :func:`guidance_service.links.zenoh_session.zenoh_config`:
+arguments. The configuration follows :func:`guidance_service.bus.session.zenoh_config`:
 multicast and gossip scouting off, admin space off, loopback listen endpoints unless
 ``--allow-non-loopback``.
 
@@ -28,7 +28,7 @@ import threading
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
-from guidance_service.links.zenoh_session import check_endpoints
+from guidance_service.bus.session import check_endpoints
 
 if TYPE_CHECKING:  # pragma: no cover
     import zenoh

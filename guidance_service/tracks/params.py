@@ -4,9 +4,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from guidance_service.links.keys import DEFAULT_TRACKS_PREFIX, check_chunk, check_prefix
+from guidance_service.identifiers import check_chunk, check_prefix
 from guidance_service.params.schema import ParamError, field_spec
 
+#: tracks arrive on ``<prefix>/<source>/<id>`` (the bus key layout, :mod:`guidance_service.bus.keys`)
+DEFAULT_TRACKS_PREFIX = "seaguide/tracks"
 TIME_BASES = ("any", "simulation", "unix_utc")
 
 

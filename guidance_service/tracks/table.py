@@ -2,7 +2,7 @@
 
 Pure: no clock (the caller passes ``now_s``), no I/O, no logging. :class:`TrackTable` is a
 mutable object **owned by one thread** (the daemon's planning thread): Zenoh callbacks never
-touch it; they queue raw payloads (:mod:`guidance_service.links.track_subscriber`) and the
+touch it; they queue raw payloads (:mod:`guidance_service.bus.subscribers`) and the
 planning thread drains the queue into the table. It is not thread-safe and needs no lock.
 
 Time base
@@ -90,10 +90,10 @@ from dataclasses import dataclass
 
 from google.protobuf import json_format
 
-from guidance_service.links.keys import check_chunk
+from guidance_service.geodesy import GeodeticOriginLike, geodetic_to_ned
+from guidance_service.identifiers import check_chunk
 from guidance_service.tracks.params import TrackTableParams
 from guidance_service.wire.codec import WireDecodeError, decode_track, encoding_kind, validate_track
-from guidance_service.wire.geo import GeodeticOriginLike, geodetic_to_ned
 from guidance_service.wire.track_pb2 import TimeBase, Track
 from guidance_service.world import Obstacle
 

@@ -16,7 +16,6 @@ from guidance_service.wire.codec import (
     track_from_obstacle,
     track_identity,
 )
-from guidance_service.wire.geo import GeodeticOrigin, geodetic_to_ned, ned_to_geodetic
 from guidance_service.wire.telemetry_pb2 import (
     AutopilotMode,
     DurationStats,
@@ -42,7 +41,6 @@ __all__ = [
     "DurationStats",
     "Encounter",
     "Encounters",
-    "GeodeticOrigin",
     "GuidanceMode",
     "Health",
     "LinkHealth",
@@ -65,8 +63,6 @@ __all__ = [
     "encode_message_json",
     "encode_track",
     "encode_track_json",
-    "geodetic_to_ned",
-    "ned_to_geodetic",
     "obstacle_from_track",
     "track_from_obstacle",
     "track_identity",

@@ -42,8 +42,8 @@ from google.protobuf.descriptor import FieldDescriptor
 from google.protobuf.message import Message
 
 from guidance_service.frames import deg, rad, wrap_2pi
-from guidance_service.links.keys import MAX_CHUNK_CHARS, check_chunk
-from guidance_service.wire.geo import GeodeticOriginLike, geodetic_to_ned, ned_to_geodetic
+from guidance_service.geodesy import GeodeticOriginLike, geodetic_to_ned, ned_to_geodetic
+from guidance_service.identifiers import MAX_CHUNK_CHARS, check_chunk
 from guidance_service.wire.track_pb2 import NavigationalStatus, TimeBase, Track
 from guidance_service.world import Obstacle
 
@@ -51,7 +51,7 @@ M = TypeVar("M", bound=Message)
 
 #: payloads larger than this are rejected before parsing (a Track is ~100 bytes)
 MAX_PAYLOAD_BYTES = 65536
-#: longest accepted ``Track.id`` / ``Track.source`` (a Zenoh key chunk, see links.keys)
+#: longest accepted ``Track.id`` / ``Track.source`` (a key chunk, :mod:`guidance_service.identifiers`)
 MAX_ID_CHARS = MAX_CHUNK_CHARS
 PROTOBUF_ENCODINGS = frozenset(
     {"application/protobuf", "application/x-protobuf", "zenoh/bytes", "application/octet-stream", ""}

@@ -1,7 +1,7 @@
 """Zenoh adapter of the telemetry: publishers under ``seaguide/vessels/<vessel_id>/``, the
 ``status`` queryable, and the own vessel published as a ``Track``.
 
-Messages are built by the pure builders of :mod:`guidance_service.links.telemetry_messages`
+Messages are built by the pure builders of :mod:`guidance_service.wire.telemetry`
 and put as protobuf binary with encoding ``application/protobuf;seaguide.v1.<Message>``:
 
 =========================================  ==================  ===========================
@@ -37,13 +37,9 @@ from typing import Any
 
 from google.protobuf.message import Message
 
-from guidance_service.links.keys import (
-    DEFAULT_TRACKS_PREFIX,
-    DEFAULT_VESSELS_PREFIX,
-    check_chunk,
-    track_key,
-    vessel_key,
-)
+from guidance_service.bus.keys import DEFAULT_VESSELS_PREFIX, track_key, vessel_key
+from guidance_service.identifiers import check_chunk
+from guidance_service.tracks.params import DEFAULT_TRACKS_PREFIX
 from guidance_service.wire import telemetry_pb2 as pb
 from guidance_service.wire.codec import encode_message, encode_track
 from guidance_service.wire.track_pb2 import Track

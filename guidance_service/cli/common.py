@@ -109,7 +109,7 @@ def load_signing_key(path: str, key: str = SIGNING_KEY_FILE_KEY) -> bytes | None
     """
     if not path:
         return None
-    from guidance_service.links.mavlink import read_signing_key
+    from guidance_service.mavlink.signing import read_signing_key
 
     try:
         return read_signing_key(path)

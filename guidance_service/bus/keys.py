@@ -9,15 +9,15 @@
     seaguide/vessels/<vessel_id>/health          Health
     seaguide/vessels/<vessel_id>/status          Status       (queryable)
 
-A *chunk* (source, track id, vessel id) is one non-empty key segment without ``/``, the
-key-expression wildcards ``*``/``$``, the selector characters ``?``/``#``, whitespace or control
-characters, and not starting with ``@`` (reserved by Zenoh). A prefix is one or more chunks
-joined by ``/``.
+Chunks and prefixes follow :mod:`guidance_service.identifiers`; the tracks prefix default is the
+track table's (:data:`guidance_service.tracks.params.DEFAULT_TRACKS_PREFIX`).
 """
 
 from __future__ import annotations
 
-DEFAULT_TRACKS_PREFIX = "seaguide/tracks"
+from guidance_service.identifiers import check_chunk, check_prefix
+from guidance_service.tracks.params import DEFAULT_TRACKS_PREFIX
+
 DEFAULT_VESSELS_PREFIX = "seaguide/vessels"
 TELEMETRY_TOPICS = ("state", "plan", "encounters", "health", "status")
 #: telemetry topic -> protobuf message name in ``guidance_service.wire.telemetry_pb2``
@@ -28,33 +28,6 @@ TELEMETRY_MESSAGES = {
     "health": "Health",
     "status": "Status",
 }
-MAX_CHUNK_CHARS = 128
-_FORBIDDEN = frozenset("/*$?#")
-
-
-def check_chunk(value: str, what: str = "key chunk") -> str:
-    """Return ``value`` if it is a valid single key chunk, else raise ``ValueError``."""
-    if not isinstance(value, str) or not value:
-        raise ValueError(f"{what} must be a non-empty string, got {value!r}")
-    if len(value) > MAX_CHUNK_CHARS:
-        raise ValueError(f"{what} longer than {MAX_CHUNK_CHARS} characters: {value[:40]!r}...")
-    if value.startswith("@"):
-        raise ValueError(f"{what} {value!r} must not start with '@' (reserved by Zenoh)")
-    for c in value:
-        if c in _FORBIDDEN or c.isspace() or not c.isprintable():
-            raise ValueError(f"{what} {value!r} contains {c!r}, not allowed in a Zenoh key chunk")
-    return value
-
-
-def check_prefix(prefix: str, what: str = "key prefix") -> str:
-    """Return ``prefix`` (chunks joined by ``/``, no leading/trailing ``/``) or raise ``ValueError``."""
-    if not isinstance(prefix, str) or not prefix:
-        raise ValueError(f"{what} must be a non-empty string, got {prefix!r}")
-    for chunk in prefix.split("/"):
-        if not chunk:
-            raise ValueError(f"{what} {prefix!r} has an empty chunk (leading, trailing or double '/')")
-        check_chunk(chunk, f"{what} {prefix!r}: chunk")
-    return prefix
 
 
 def track_key(source: str, track_id: str, prefix: str = DEFAULT_TRACKS_PREFIX) -> str:

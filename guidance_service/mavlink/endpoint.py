@@ -1,73 +1,36 @@
-"""The pymavlink edge shared by every MAVLink process: endpoints, raw receive/parse, send, signing.
-
-Vehicle-agnostic: ``guidance-service`` (the companion side, one endpoint) and ``sil-vessel`` (the
-autopilot side, several endpoints) both use it, so the raw-frame signing policy has one
-implementation for both ends of a link.
+"""MAVLink endpoints shared by every MAVLink process (``guidance-service``, ``sil-vessel``):
+open, raw receive and parse, send; the raw-frame signing policy of :mod:`.signing` on both ends.
 
 Each connection string is one :class:`MavlinkEndpoint` wrapping
-``mavutil.mavlink_connection(url, source_system, source_component)``. Incoming bytes are read
-raw from the connection's socket and parsed by a *separate* pymavlink parser that has no
-signing key, so pymavlink's own signature/timestamp logic never runs on received frames;
-signatures are checked by :class:`SignatureVerifier` on the raw frame bytes **before** any
-replay-timestamp state is touched. (pymavlink's ``check_signature`` stores the frame's
-timestamp before it compares the HMAC, so a single forged frame with a far-future timestamp
-would make every later legitimate frame look like a replay; here a frame must carry a valid
-HMAC before its timestamp is looked at.) Outgoing frames are packed and signed by the
-connection's own ``mav`` object (``conn.setup_signing``).
+``mavutil.mavlink_connection(url, source_system, source_component)``. Incoming bytes are read raw
+from the connection's socket and parsed by a separate parser without a signing key; signatures
+are checked by :class:`~guidance_service.mavlink.signing.SignatureVerifier` on the raw frame
+before the frame is accepted. Outgoing frames are packed and signed by the connection's ``mav``.
+Rejections are counted (:attr:`LinkCounters.signature`).
 
 Connection strings (:func:`check_connection_string`): ``udpin:HOST:PORT`` (listen),
 ``udpout:HOST:PORT`` (send to HOST:PORT), ``udp:HOST:PORT`` (= udpin), ``udpbcast:HOST:PORT``,
-``tcpin:HOST:PORT`` (accept one client at a time), ``tcp:HOST:PORT`` (connect, e.g. ArduPilot
-SITL's ``tcp:127.0.0.1:5760``) and serial devices (``/dev/ttyUSB0``, ``/dev/ttyACM0,115200``,
-``COM3``).
+``tcpin:HOST:PORT`` (accept one client at a time), ``tcp:HOST:PORT`` (connect) and serial devices
+(``/dev/ttyUSB0``, ``/dev/ttyACM0,115200``, ``COM3``).
 
-Signing key file (``mavlink.signing_key_file`` of both programs, :func:`read_signing_key`): the
-file's text, stripped of surrounding whitespace, is either exactly 64 hexadecimal characters
-(the 32-byte secret itself) or any other non-empty text, a passphrase whose SHA-256 digest is
-the secret (what MAVProxy's ``signing setup PASSPHRASE`` uses).
-
-When signing is on, a received frame is accepted iff it carries a valid signature and a
-timestamp newer than the last one accepted on its stream ``(link_id, sysid, compid)`` (a new
-stream may be at most one minute behind our timestamp), or it is unsigned and its type is in
-the allow-list (default HEARTBEAT, RADIO_STATUS). Frames with a wrong signature are rejected
-whatever their type. Rejections are counted (:attr:`LinkCounters.signature`).
-
-UDP: the receive buffer is enlarged (SO_RCVBUF, ``udp_receive_buffer_bytes``; Linux caps it at
-``net.core.rmem_max``, the granted size is reported in :attr:`MavlinkEndpoint.rcvbuf_bytes`).
-A ``udpin`` endpoint sends to every peer address from which it has *accepted* a frame (so
-junk or unsigned datagrams do not redirect telemetry); the parser is reset per datagram.
-
-Importing this module loads only the ardupilotmega dialect (about 0.1 s), so configuration
-code can use the validators; ``pymavlink.mavutil`` (about 0.5 s more) is imported when the
-first endpoint is opened. ``MAVLINK20=1`` is set on import (MAVLink 2 framing for mavutil).
+UDP: SO_RCVBUF is enlarged (the granted size in :attr:`MavlinkEndpoint.rcvbuf_bytes`); a
+``udpin`` endpoint sends to every peer address from which it has accepted a frame; the parser is
+reset per datagram. ``pymavlink.mavutil`` is imported when the first endpoint is opened.
 """
 
 from __future__ import annotations
 
 import contextlib
 import errno
-import functools
-import hashlib
-import os
 import re
 import socket
 import time
-from collections.abc import Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
-os.environ["MAVLINK20"] = "1"
+from guidance_service.mavlink.dialect import mavlink, message_id
+from guidance_service.mavlink.signing import SignatureVerifier, signing_timestamp_now
 
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
-
-from guidance_service.params.schema import ParamError
-
-SIGNATURE_LEN = mavlink.MAVLINK_SIGNATURE_BLOCK_LEN  # 13: link id, 6-byte timestamp, 6-byte HMAC
-_IFLAG_SIGNED = mavlink.MAVLINK_IFLAG_SIGNED
-_MARKER_V2 = mavlink.PROTOCOL_MARKER_V2
-_NEW_STREAM_WINDOW = 6_000_000  # one minute in 10 us units
-_SIGNING_EPOCH_UNIX_S = 1420070400  # 2015-01-01T00:00:00Z
 _MAX_READS_PER_POLL = 64
 
 #: schemes of network connection strings (``SCHEME:HOST:PORT``)
@@ -97,116 +60,6 @@ def check_connection_string(url: str) -> str:
         f"{url!r}: unknown connection string (use {', '.join(s + ':' for s in NET_SCHEMES)} HOST:PORT "
         "or a serial device such as /dev/ttyACM0,115200)"
     )
-
-
-@functools.cache
-def known_message_names() -> frozenset[str]:
-    """Names of all messages of the ardupilotmega dialect."""
-    return frozenset(cls.msgname for cls in mavlink.mavlink_map.values())
-
-
-def check_message_name(name: str) -> str:
-    """``name`` if it is a message of the ardupilotmega dialect, else ``ValueError``."""
-    if name not in known_message_names():
-        raise ValueError(f"unknown MAVLink message {name!r}")
-    return name
-
-
-def check_message_names(names: Sequence[str], key: str) -> None:
-    """:func:`check_message_name` of each name; ``ParamError`` naming ``key[i]`` for the first bad one."""
-    for i, name in enumerate(names):
-        try:
-            check_message_name(name)
-        except ValueError as exc:
-            raise ParamError(f"{key}[{i}]", str(exc)) from None
-
-
-def message_id(name: str) -> int:
-    """Message id of a dialect message name; ``KeyError`` when unknown."""
-    for mid, cls in mavlink.mavlink_map.items():
-        if cls.msgname == name:
-            return mid
-    raise KeyError(name)
-
-
-def read_signing_key(path: str | Path) -> bytes:
-    """The 32-byte secret from a key file (64 hex chars, or a passphrase -> SHA-256)."""
-    try:
-        text = Path(path).read_text(encoding="utf-8").strip()
-    except FileNotFoundError:
-        raise ValueError(f"signing key file {str(path)!r} not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ValueError(f"cannot read signing key file {str(path)!r}: {exc}") from None
-    if not text:
-        raise ValueError(f"signing key file {str(path)!r} is empty")
-    if len(text) == 64:
-        try:
-            return bytes.fromhex(text)
-        except ValueError:
-            pass
-    return hashlib.sha256(text.encode("utf-8")).digest()
-
-
-def signing_timestamp_now(unix_time_s: float) -> int:
-    """MAVLink signing timestamp (10 us units since 2015-01-01) of a UNIX time."""
-    return int(max(unix_time_s - _SIGNING_EPOCH_UNIX_S, 0.0) * 100_000)
-
-
-def frame_signature(key: bytes, frame: bytes | bytearray) -> bytes:
-    """The 6-byte MAVLink 2 signature of a signed frame (SHA-256 over key + frame minus HMAC)."""
-    return hashlib.sha256(bytes(key) + bytes(frame[:-6])).digest()[:6]
-
-
-def is_signed_frame(frame: bytes | bytearray) -> bool:
-    """True for a MAVLink 2 frame with the signed incompat flag."""
-    return len(frame) > SIGNATURE_LEN and frame[0] == _MARKER_V2 and bool(frame[2] & _IFLAG_SIGNED)
-
-
-class SignatureVerifier:
-    """Incoming-signature policy (see the module docstring). Holds the replay state; no I/O."""
-
-    __slots__ = ("allow_unsigned_ids", "key", "stream_timestamps", "timestamp")
-
-    ACCEPT = "ok"
-    ACCEPT_UNSIGNED = "unsigned-allowed"
-    REJECT_UNSIGNED = "unsigned"
-    REJECT_BAD_SIGNATURE = "bad-signature"
-    REJECT_REPLAY = "replay"
-    REJECT_STALE = "stale-stream"
-
-    def __init__(self, key: bytes, allow_unsigned_ids: frozenset[int], initial_timestamp: int = 0) -> None:
-        if len(key) != 32:
-            raise ValueError(f"signing key must be 32 bytes, got {len(key)}")
-        self.key = bytes(key)
-        self.allow_unsigned_ids = frozenset(allow_unsigned_ids)
-        self.stream_timestamps: dict[tuple[int, int, int], int] = {}
-        self.timestamp = int(initial_timestamp)
-
-    def check(
-        self, frame: bytes | bytearray, msg_id: int, src_system: int, src_component: int, now_ts: int = 0
-    ) -> str:
-        """Verdict for one raw frame: ``ok``/``unsigned-allowed`` accept, anything else rejects.
-
-        The HMAC is verified first; only a correctly signed frame can move the stream's
-        replay timestamp (or our own timestamp ``max(self.timestamp, now_ts)``).
-        """
-        if not is_signed_frame(frame):
-            return self.ACCEPT_UNSIGNED if msg_id in self.allow_unsigned_ids else self.REJECT_UNSIGNED
-        if frame_signature(self.key, frame) != bytes(frame[-6:]):
-            return self.REJECT_BAD_SIGNATURE
-        link_id = frame[-13]
-        ts = int.from_bytes(frame[-12:-6], "little")
-        stream = (link_id, src_system, src_component)
-        last = self.stream_timestamps.get(stream)
-        ours = max(self.timestamp, now_ts)
-        if last is not None:
-            if ts <= last:
-                return self.REJECT_REPLAY
-        elif ts + _NEW_STREAM_WINDOW < ours:
-            return self.REJECT_STALE
-        self.stream_timestamps[stream] = ts
-        self.timestamp = max(ours, ts)
-        return self.ACCEPT
 
 
 @dataclass(slots=True)

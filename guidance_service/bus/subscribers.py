@@ -23,7 +23,8 @@ from collections import deque
 from collections.abc import Callable
 from typing import Any
 
-from guidance_service.links.keys import DEFAULT_TRACKS_PREFIX, check_prefix
+from guidance_service.identifiers import check_prefix
+from guidance_service.tracks.params import DEFAULT_TRACKS_PREFIX
 from guidance_service.tracks.table import TrackTable
 from guidance_service.wire.codec import MAX_PAYLOAD_BYTES
 

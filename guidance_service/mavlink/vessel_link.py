@@ -41,8 +41,8 @@ follows them (ArduPilot Rover, or ``sil-vessel``):
   ``mission.refresh_interval_s``. Progress is reported as MISSION_ITEM_REACHED(seq) and
   ``MAV_CMD_DO_SET_MISSION_CURRENT`` (the next item).
 * **Signing.** ``mavlink.signing_key_file`` in the key-file format shared with ``sil-vessel``
-  (:func:`guidance_service.links.mavlink.read_signing_key`): outgoing frames are signed; incoming
-  frames are verified signature-first (:class:`guidance_service.links.mavlink.SignatureVerifier`), only
+  (:func:`guidance_service.mavlink.endpoint.read_signing_key`): outgoing frames are signed; incoming
+  frames are verified signature-first (:class:`guidance_service.mavlink.endpoint.SignatureVerifier`), only
   ``signing_allow_unsigned`` types are accepted unsigned; rejections are counted.
 * **Recording.** ``mavlink.tlog_file``: every frame received and sent, as a ``.tlog``
   (big-endian 64-bit microseconds since the epoch + the raw frame, the format of pymavlink's
@@ -54,7 +54,7 @@ Time (:class:`VesselClock`): with ``clock.source = "vessel"`` the daemon's clock
 step are all measured on it, so a SIL at 20x behaves as in real time. With ``"wall"`` the
 monotonic wall clock is used and samples are stamped when received.
 
-The transport and signature checks are :class:`guidance_service.links.mavlink.MavlinkEndpoint`
+The transport and signature checks are :class:`guidance_service.mavlink.endpoint.MavlinkEndpoint`
 (one implementation of the raw-frame signing policy for both ends of the link, shared with
 ``sil-vessel``).
 """
@@ -80,9 +80,11 @@ from guidance_service.autopilot.records import (
     VesselStatus,
 )
 from guidance_service.frames import ned_to_body, wrap_pi
-from guidance_service.links.mavlink import MavlinkEndpoint, mavlink, message_id, read_signing_key
+from guidance_service.geodesy import GeodeticOrigin, geodetic_to_ned, ned_to_geodetic
+from guidance_service.mavlink.dialect import mavlink, message_id
+from guidance_service.mavlink.endpoint import MavlinkEndpoint
+from guidance_service.mavlink.signing import read_signing_key
 from guidance_service.models.cse1 import VesselState
-from guidance_service.wire.geo import GeodeticOrigin, geodetic_to_ned, ned_to_geodetic
 
 MAV_TYPE_ONBOARD_CONTROLLER = 18
 MAV_AUTOPILOT_INVALID = 8

@@ -23,12 +23,12 @@ from typing import Any
 
 from guidance_service.encounters.types import Encounter, Role, Side, Situation
 from guidance_service.frames import body_to_ned, course_rad, deg, wrap_2pi, wrap_pi
+from guidance_service.geodesy import GeodeticOriginLike, ned_to_geodetic
 from guidance_service.guidance.stepwise import GuidanceState
 from guidance_service.models.cse1 import VesselState
 from guidance_service.paths.path import Path
 from guidance_service.wire import telemetry_pb2 as pb
 from guidance_service.wire.codec import WireDecodeError, check_finite, track_from_obstacle
-from guidance_service.wire.geo import GeodeticOriginLike, ned_to_geodetic
 from guidance_service.wire.track_pb2 import NavigationalStatus, TimeBase, Track
 from guidance_service.world import Obstacle
 

@@ -111,10 +111,10 @@ def test_curve7_from_floats_rejects_non_finite_points():
     st.floats(-2.0, 2.0) | st.sampled_from([0.0, -0.0, 1.0, math.inf]),
 )
 def test_written_out_horner_equals_the_loop(coefs, s):
-    from guidance_service.paths.bezier import _horner
+    from guidance_service.paths.bezier import horner
 
     acc = 0.0
     for a in reversed(coefs):
         acc = acc * s + a
-    got = _horner(tuple(coefs), s)
+    got = horner(tuple(coefs), s)
     assert got.hex() == acc.hex() or (math.isnan(got) and math.isnan(acc))

@@ -45,7 +45,7 @@ def bernstein(n: int, i: int, s: float) -> float:
     return comb(n, i) * s**i * (1.0 - s) ** (n - i)
 
 
-def _horner(c: tuple[float, ...], s: float) -> float:
+def horner(c: tuple[float, ...], s: float) -> float:
     """``sum_i c_i s^i`` by Horner's rule from ``acc = 0.0``; for the lengths of a degree-7 curve
     and its derivatives (8..5 coefficients) the loop is written out, the same operations."""
     n = len(c)
@@ -118,11 +118,11 @@ class BezierCurve:
 
     def position(self, s: float) -> Point:
         """``B(s)``, eq. (5.28)."""
-        return _horner(self._cx, s), _horner(self._cy, s)
+        return horner(self._cx, s), horner(self._cy, s)
 
     def derivative(self, s: float, order: int = 1) -> Point:
         """``d^k B / ds^k`` for ``k = order`` in 0..3 (eqs. (5.31)-(5.32) applied k times)."""
-        return _horner(self._dcx[order], s), _horner(self._dcy[order], s)
+        return horner(self._dcx[order], s), horner(self._dcy[order], s)
 
     def derivative_points(self, order: int = 1) -> tuple[Point, ...]:
         """Control points of the ``order``-th derivative curve (degree ``n - order``), eq. (5.32)."""
@@ -137,14 +137,14 @@ class BezierCurve:
     def sample(self, s: float) -> PathSample:
         """Desired pose and its s-derivatives at ``s``: eqs. (3.2), (6.3) and (6.4)."""
         cx, cy = self._dcx, self._dcy
-        x = _horner(cx[0], s)
-        y = _horner(cy[0], s)
-        xs = _horner(cx[1], s)
-        ys = _horner(cy[1], s)
-        xss = _horner(cx[2], s)
-        yss = _horner(cy[2], s)
-        xsss = _horner(cx[3], s)
-        ysss = _horner(cy[3], s)
+        x = horner(cx[0], s)
+        y = horner(cy[0], s)
+        xs = horner(cx[1], s)
+        ys = horner(cy[1], s)
+        xss = horner(cx[2], s)
+        yss = horner(cy[2], s)
+        xsss = horner(cx[3], s)
+        ysss = horner(cy[3], s)
         return sample_from_derivatives(s, x, y, xs, ys, xss, yss, xsss, ysss)
 
     def length(self, samples: int = 64) -> float:

@@ -428,23 +428,19 @@ def solve_segment_qp(qp: SegmentQp, params: PathParams) -> tuple[np.ndarray | No
     return _solve(qp.problem, qp.rows, qp.bounds, params)
 
 
-def optimal_segment(prev: Sequence[Point], start: Point, end: Point, params: PathParams) -> SegmentResult:
-    """The segment ``start -> end`` after ``prev`` with QP-optimal ``Q_4..Q_6`` (5.36)-(5.44).
-
-    Falls back to the pragmatic points (5.34) when the QP fails; ``start`` must be ``prev[7]``.
-    """
-    return _optimal_segment(prev, start, end, params, BezierCurve)
-
-
-def _optimal_segment(
+def optimal_segment(
     prev: Sequence[Point],
     start: Point,
     end: Point,
     params: PathParams,
-    curve: Callable[[tuple[Point, ...]], BezierCurve],
+    curve: Callable[[tuple[Point, ...]], BezierCurve] = BezierCurve,
 ) -> SegmentResult:
-    """:func:`optimal_segment`, the curve built by ``curve`` (``BezierCurve``, or
-    ``bezier.curve7_from_floats`` when ``prev`` holds Python floats: a segment's points)."""
+    """The segment ``start -> end`` after ``prev`` with QP-optimal ``Q_4..Q_6`` (5.36)-(5.44).
+
+    Falls back to the pragmatic points (5.34) when the QP fails; ``start`` must be ``prev[7]``.
+    The curve is built by ``curve`` (``BezierCurve``, or ``bezier.curve7_from_floats`` when
+    ``prev`` holds Python floats: a segment's points).
+    """
     problem, mode, pts, _, _, sign, along, lateral, rows, h, reason, c, s = _setup(prev, start, end, params)
     z = None
     if reason is None:

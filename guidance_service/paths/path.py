@@ -23,11 +23,11 @@ from guidance_service.paths.bezier import (
     BezierCurve,
     PathSample,
     Point,
-    _horner,
     curve7_from_floats,
+    horner,
     sample_from_derivatives,
 )
-from guidance_service.paths.optimal import SegmentResult, _optimal_segment
+from guidance_service.paths.optimal import SegmentResult, optimal_segment
 from guidance_service.paths.params import PathParams
 from guidance_service.paths.pragmatic import leg_length, pragmatic_points, straight_points
 
@@ -49,7 +49,7 @@ def plan_segment(prev: BezierCurve | None, start: Point, end: Point, params: Pat
     if params.method == "pragmatic":
         curve = curve7_from_floats(pragmatic_points(prev.points, start, end, params))
         return SegmentResult(curve, False, None, "none")
-    return _optimal_segment(prev.points, start, end, params, curve7_from_floats)
+    return optimal_segment(prev.points, start, end, params, curve7_from_floats)
 
 
 _JOINT_TOL_M = 1e-9
@@ -211,14 +211,14 @@ class Path:
         cx, cy = self._coeffs[k]
         return sample_from_derivatives(
             sigma,
-            _horner(cx[0], s),
-            _horner(cy[0], s),
-            _horner(cx[1], s),
-            _horner(cy[1], s),
-            _horner(cx[2], s),
-            _horner(cy[2], s),
-            _horner(cx[3], s),
-            _horner(cy[3], s),
+            horner(cx[0], s),
+            horner(cy[0], s),
+            horner(cx[1], s),
+            horner(cy[1], s),
+            horner(cx[2], s),
+            horner(cy[2], s),
+            horner(cx[3], s),
+            horner(cy[3], s),
         )
 
     def first_derivative(self, sigma: float) -> tuple[float, float, float]:

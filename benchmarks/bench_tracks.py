@@ -18,6 +18,7 @@ from guidance_service.bus.subscribers import IngestQueue
 from guidance_service.geodesy import GeodeticOrigin, ned_to_geodetic
 from guidance_service.tracks import TrackTable, TrackTableParams
 from guidance_service.wire.codec import encode_track_json, track_from_obstacle
+from guidance_service.wire.reports import read_report
 from guidance_service.wire.track_pb2 import Track
 from guidance_service.world import Obstacle
 
@@ -120,7 +121,7 @@ class _Feeder:
 def _table_with(n: int, origin: bool) -> TrackTable:
     table = TrackTable(TrackTableParams(max_tracks=max(1000, n), max_age_s=86400.0))
     for payload, enc, key, now in _rounds(n, 1)[0]:
-        table.ingest(payload, enc, key, now)
+        table.ingest(read_report(payload, enc), now, key)
     if origin:
         table.obstacles_at(0.5, ORIGIN)  # fills the geodetic cache, as the second step onwards sees
     return table

@@ -14,6 +14,7 @@ from guidance_service.bus.subscribers import IngestQueue
 from guidance_service.geodesy import GeodeticOrigin, geodetic_to_ned, ned_to_geodetic
 from guidance_service.params.schema import ParamError, from_mapping
 from guidance_service.tracks import REASONS, RejectionCounts, TrackTable, TrackTableParams
+from guidance_service.tracks.report import TrackReport, UnreadableReport
 from guidance_service.tracks.table import AIS_SPEED_NOT_AVAILABLE_MPS
 from guidance_service.wire.codec import (
     MAX_PAYLOAD_BYTES,
@@ -21,6 +22,7 @@ from guidance_service.wire.codec import (
     encode_track_json,
     track_from_obstacle,
 )
+from guidance_service.wire.reports import read_report, read_track
 from guidance_service.wire.track_pb2 import TimeBase, Track
 from guidance_service.world import Obstacle
 
@@ -64,9 +66,14 @@ def key(track_id: str = "ts1", source: str = "sil") -> str:
     return f"seaguide/tracks/{source}/{track_id}"
 
 
+def feed(table: TrackTable, payload: object, encoding: object, k: str | None, now_s: float) -> bool:
+    """One Zenoh sample through the wire reader into the table (what the ingest queue does)."""
+    return table.ingest(read_report(payload, encoding), now_s, k)
+
+
 def ingest(table: TrackTable, track: Track, now_s: float = 10.0, *, k: str | None = "auto") -> bool:
     kk = key(track.id or f"{track.mmsi:09d}", track.source or "sil") if k == "auto" else k
-    return table.ingest(raw(track), PB, kk, now_s)
+    return feed(table, raw(track), PB, kk, now_s)
 
 
 # ------------------------------------------------------------------ acceptance
@@ -74,7 +81,7 @@ def ingest(table: TrackTable, track: Track, now_s: float = 10.0, *, k: str | Non
 
 def test_a_valid_protobuf_track_is_stored_with_its_fields():
     table = TrackTable()
-    assert table.ingest(encode_track(make_track(north_m=5.0, east_m=-3.0)), PB, key(), 10.5)
+    assert feed(table, encode_track(make_track(north_m=5.0, east_m=-3.0)), PB, key(), 10.5)
     assert len(table) == 1 and "sil/ts1" in table and table.counts.total == 0
     rec = table.get("sil/ts1")
     assert rec is not None
@@ -87,9 +94,9 @@ def test_a_valid_protobuf_track_is_stored_with_its_fields():
 
 def test_a_json_track_is_stored_like_the_protobuf_one():
     table = TrackTable()
-    assert table.ingest(encode_track_json(make_track()), JS, key(), 10.0)
+    assert feed(table, encode_track_json(make_track()), JS, key(), 10.0)
     hand = json.dumps({"id": "kayak", "source": "shell", "timestampS": 9.5, "northM": 4.0, "eastM": -1.0})
-    assert table.ingest(hand.encode(), "text/json", key("kayak", "shell"), 10.0)
+    assert feed(table, hand.encode(), "text/json", key("kayak", "shell"), 10.0)
     assert [r.key for r in table.snapshot()] == ["shell/kayak", "sil/ts1"]
 
 
@@ -104,20 +111,58 @@ def test_an_mmsi_track_without_id_is_keyed_by_its_nine_digit_mmsi():
     track = make_track(source="ais")
     track.id = ""
     track.mmsi = 257123456
-    assert table.ingest(raw(track), PB, key("257123456", "ais"), 10.0)
+    assert feed(table, raw(track), PB, key("257123456", "ais"), 10.0)
     assert table.get("ais/257123456").mmsi == 257123456
 
 
-def test_ingest_track_stores_a_copy_and_checks_like_ingest():
+def test_a_decoded_track_is_read_without_changing_it_and_checked_like_a_payload():
     table = TrackTable()
     track = make_track(heading_deg=511.0)
-    assert table.ingest_track(track, 10.0)
+    assert table.ingest(read_track(track), 10.0)
     assert track.heading_deg == 511.0  # the caller's message is untouched
     assert table.get("sil/ts1").heading_deg is None
-    assert not table.ingest_track(make_track(speed_over_ground_mps=AIS_SPEED_NOT_AVAILABLE_MPS), 10.0)
+    assert not table.ingest(read_track(make_track(speed_over_ground_mps=AIS_SPEED_NOT_AVAILABLE_MPS)), 10.0)
     assert table.counts["not_available_speed"] == 1
-    assert not table.ingest_track(make_track("x", course_over_ground_deg=-1.0), 10.0)
+    assert not table.ingest(read_track(make_track("x", course_over_ground_deg=-1.0)), 10.0)
     assert table.counts["out_of_range_course"] == 1
+
+
+def _report(**fields: object) -> TrackReport:
+    base: dict[str, object] = {
+        "id": "ts1",
+        "source": "sil",
+        "timestamp_s": 10.0,
+        "time_base": "simulation",
+        "north_m": 3.0,
+        "east_m": -4.0,
+        "course_over_ground_deg": 90.0,
+        "speed_over_ground_mps": 2.0,
+    }
+    return TrackReport(**{**base, **fields})  # type: ignore[arg-type]
+
+
+def test_the_table_takes_a_domain_report_without_any_wire_message():
+    table = TrackTable(TrackTableParams(time_base="simulation", default_radius_m=1.25))
+    assert table.ingest(_report(heading_deg=511.0, rate_of_turn_dps=-128.0), 10.0, key())
+    rec = table.get("sil/ts1")
+    assert rec.heading_deg is None and rec.rate_of_turn_dps is None and rec.radius_m == 1.25
+    assert rec.time_base == "simulation" and rec.navigational_status == 15
+    assert table.notices.as_dict() == {"heading_not_available": 1, "rate_of_turn_not_available": 1}
+    (ob,) = table.obstacles_at(12.0)  # 2 m/s east for 2 s, constant-velocity prediction (section 4.6)
+    assert (ob.north_m, ob.east_m) == pytest.approx((3.0, 0.0)) and ob.radius_m == 1.25
+    assert not table.ingest(_report(id="b", time_base="unix_utc"), 10.0)
+    assert not table.ingest(_report(id="c", length_m=5000.0), 10.0)
+    assert not table.ingest(_report(id="d", latitude_deg=91.0, longitude_deg=10.0), 10.0)
+    assert table.counts.as_dict() == {"time_base_mismatch": 1, "out_of_range": 1, "not_available_position": 1}
+
+
+def test_an_unreadable_report_is_counted_under_its_reason_after_the_key_check():
+    table = TrackTable()
+    assert not table.ingest(UnreadableReport("protobuf", "bad bytes"), 10.0, key())
+    assert not table.ingest(UnreadableReport("protobuf"), 10.0, "elsewhere/sil/ts1")
+    assert not table.ingest("not a report", 10.0)  # type: ignore[arg-type]
+    assert table.counts.as_dict() == {"protobuf": 1, "bad_key": 1, "payload": 1}
+    assert table.recent_rejections[0].detail == "bad bytes" and table.received == 3
 
 
 # ------------------------------------------------------------------ rejection reasons
@@ -163,7 +208,7 @@ def _bad_tracks() -> list[tuple[str, object, str]]:
 @pytest.mark.parametrize(("reason", "payload", "encoding"), _bad_tracks())
 def test_each_bad_payload_is_rejected_and_counted_under_its_reason(reason, payload, encoding):
     table = TrackTable()
-    assert table.ingest(payload, encoding, key(), 10.0) is False
+    assert feed(table, payload, encoding, key(), 10.0) is False
     assert table.counts.as_dict() == {reason: 1}
     assert len(table) == 0 and table.rejected == 1
     (rej,) = table.recent_rejections
@@ -175,7 +220,7 @@ def test_a_bad_id_is_rejected():
     table = TrackTable()
     track = make_track()
     track.id = "a b"
-    assert not table.ingest(raw(track), PB, None, 10.0)
+    assert not feed(table, raw(track), PB, None, 10.0)
     assert table.counts.as_dict() == {"bad_id": 1}
 
 
@@ -191,13 +236,13 @@ def test_a_bad_id_is_rejected():
 )
 def test_the_key_must_be_prefix_source_id_and_match_the_payload(k, reason):
     table = TrackTable()
-    assert not table.ingest(raw(make_track()), PB, k, 10.0)
+    assert not feed(table, raw(make_track()), PB, k, 10.0)
     assert table.counts.as_dict() == {reason: 1}
 
 
 def test_a_key_source_that_is_not_a_chunk_is_a_bad_key_when_adopted():
     table = TrackTable()
-    assert not table.ingest(raw(make_track(source="")), PB, "seaguide/tracks/@x/ts1", 10.0)
+    assert not feed(table, raw(make_track(source="")), PB, "seaguide/tracks/@x/ts1", 10.0)
     assert table.counts.as_dict() == {"bad_key": 1}
 
 
@@ -267,7 +312,7 @@ def test_ais_not_available_heading_and_rate_of_turn_are_dropped_and_the_track_ke
 def test_ais_heading_sentinel_in_json_is_dropped_too():
     table = TrackTable()
     text = json.dumps({"id": "ts1", "source": "sil", "timestamp_s": 10.0, "heading_deg": 511})
-    assert table.ingest(text, JS, key(), 10.0)
+    assert feed(table, text, JS, key(), 10.0)
     assert table.get("sil/ts1").heading_deg is None
 
 
@@ -403,7 +448,7 @@ def test_obstacles_at_rejects_a_non_finite_time():
     with pytest.raises(ValueError, match="t_s"):
         TrackTable().obstacles_at(math.nan)
     with pytest.raises(ValueError, match="now_s"):
-        TrackTable().ingest(b"", PB, None, math.inf)
+        feed(TrackTable(), b"", PB, None, math.inf)
 
 
 # ------------------------------------------------------------------ bounded memory
@@ -425,7 +470,7 @@ def test_the_table_holds_at_most_max_tracks_and_evicts_only_expired_ones():
 def test_the_recent_rejections_are_bounded_and_can_be_read_once():
     table = TrackTable(TrackTableParams(recent_rejections=4))
     for i in range(10):
-        table.ingest(b"\xff", PB, key(f"j{i}"), 10.0)
+        feed(table, b"\xff", PB, key(f"j{i}"), 10.0)
     recent = table.recent_rejections
     assert len(recent) == 4 and [r.seq for r in recent] == [7, 8, 9, 10]
     assert [r.seq for r in table.rejections_after(8)] == [9, 10]
@@ -441,7 +486,7 @@ ENCODINGS = st.sampled_from([PB, JS, "zenoh/bytes", "", "text/plain", "applicati
 @given(payload=st.one_of(PB_JUNK, st.text(max_size=100), st.integers(), st.none()), encoding=ENCODINGS)
 def test_junk_payloads_never_raise_and_are_always_counted(payload, encoding):
     table = TrackTable()
-    stored = table.ingest(payload, encoding, key(), 10.0)
+    stored = feed(table, payload, encoding, key(), 10.0)
     assert isinstance(stored, bool)
     assert table.received == 1 and table.accepted + table.rejected == 1
     assert set(table.counts) <= set(REASONS)
@@ -472,7 +517,7 @@ def test_tracks_with_arbitrary_numbers_are_stored_or_counted_never_raise(mutatio
     track = make_track()
     for name, value in mutation.items():
         setattr(track, name, value)
-    stored = table.ingest(raw(track), PB, key(), 10.0)
+    stored = feed(table, raw(track), PB, key(), 10.0)
     assert table.accepted + table.rejected == 1
     if stored:
         (ob,) = table.obstacles_at(11.0)
@@ -498,7 +543,7 @@ def test_ten_thousand_malformed_payloads_are_counted_and_leave_the_table_correct
         assert ingest(table, make_track(f"v{i}", north_m=float(i)), now_s=10.0)
     before = table.obstacles_at(10.5)
     for payload, encoding, k in _junk_mix(10_000):
-        assert table.ingest(payload, encoding, k, 10.5) is False
+        assert feed(table, payload, encoding, k, 10.5) is False
     assert table.rejected == 10_000 and table.counts.total == 10_000
     assert len(table) == 100 and table.obstacles_at(10.5) == before
     assert len(table.recent_rejections) == table.params.recent_rejections
@@ -569,18 +614,18 @@ def test_track_table_params_validate_with_key_names():
 
 def test_rejection_counts_read_zero_for_unseen_reasons_and_are_a_snapshot():
     table = TrackTable()
-    table.ingest(b"\xff", PB, key(), 10.0)
+    feed(table, b"\xff", PB, key(), 10.0)
     counts = table.counts
     assert isinstance(counts, RejectionCounts)
     assert counts["protobuf"] == 1 and counts["jump"] == 0 and "jump" not in counts
-    table.ingest(b"\xff", PB, key(), 10.0)
+    feed(table, b"\xff", PB, key(), 10.0)
     assert counts["protobuf"] == 1 and table.counts["protobuf"] == 2
 
 
 def test_clear_forgets_tracks_but_keeps_counters():
     table = TrackTable()
     ingest(table, make_track())
-    table.ingest(b"\xff", PB, key(), 10.0)
+    feed(table, b"\xff", PB, key(), 10.0)
     table.clear()
     assert len(table) == 0 and table.counts.total == 1 and table.accepted == 1
     assert ingest(table, make_track(t_s=0.5), now_s=1.0)  # a restarted clock is accepted again

@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 
 from guidance_service.bus import keys
 from guidance_service.geodesy import GeodeticOrigin, geodetic_to_ned, ned_to_geodetic
+from guidance_service.tracks.report import TrackReport, UnreadableReport
 from guidance_service.wire import codec, generate, telemetry_pb2, track_pb2
 from guidance_service.wire.codec import (
     WireDecodeError,
@@ -26,6 +27,7 @@ from guidance_service.wire.codec import (
     track_from_obstacle,
     track_identity,
 )
+from guidance_service.wire.reports import read_report, read_track, report_from_track
 from guidance_service.wire.telemetry_pb2 import (
     Encounter,
     Encounters,
@@ -531,3 +533,58 @@ def test_bad_key_prefixes_are_rejected(bad):
         keys.track_key("sil", "ts1", prefix=bad)
     with pytest.raises(ValueError):
         keys.parse_track_key("seaguide/tracks/sil/ts1/extra")
+
+
+# --------------------------------------------------------------------------- Track -> TrackReport
+
+
+def test_a_track_becomes_a_report_with_every_field_in_its_units():
+    r = report_from_track(full_track())
+    assert (r.id, r.source, r.mmsi, r.identity) == ("ts1", "sil", 257123456, "ts1")
+    assert (r.timestamp_s, r.time_base, r.north_m, r.east_m) == (12.5, "simulation", -2.0, 0.3)
+    assert (r.latitude_deg, r.longitude_deg, r.heading_deg, r.rate_of_turn_dps) == (63.44, 10.4, 271.5, -0.5)
+    assert (r.course_over_ground_deg, r.speed_over_ground_mps) == (270.0, 0.1)
+    assert (r.length_m, r.beam_m, r.radius_m, r.report_interval_s) == (1.255, 0.29, 1.5, 1.0)
+    assert r.navigational_status == 3  # AIS code of RESTRICTED_MANOEUVRABILITY (value 4)
+    bare = report_from_track(Track(mmsi=1234, time_base=TimeBase.TIME_BASE_UNIX_UTC))
+    assert bare.identity == "000001234" and bare.time_base == "unix_utc" and bare.navigational_status == 15
+    assert bare.latitude_deg is bare.heading_deg is bare.rate_of_turn_dps is None
+
+
+def test_the_report_reader_checks_the_format_and_leaves_ranges_to_the_table():
+    sentinel = full_track()
+    sentinel.heading_deg, sentinel.latitude_deg, sentinel.length_m = 511.0, 91.0, 5000.0
+    r = report_from_track(sentinel)  # out of range, but well formed: the table judges it
+    assert (r.heading_deg, r.latitude_deg, r.length_m) == (511.0, 91.0, 5000.0)
+    half = full_track()
+    half.ClearField("longitude_deg")
+    nan = full_track()
+    nan.rate_of_turn_dps = math.nan
+    ten_digits = full_track()
+    ten_digits.mmsi = 1_000_000_000
+    cases = [
+        (Track(source="sil"), "missing_id"),
+        (Track(id="a/b"), "bad_id"),
+        (Track(id="a", source="@x"), "bad_id"),
+        (half, "out_of_range"),
+        (nan, "non_finite"),
+        (ten_digits, "out_of_range"),
+    ]
+    for track, reason in cases:
+        with pytest.raises(WireDecodeError) as info:
+            report_from_track(track)
+        assert info.value.reason == reason
+        assert read_track(track) == UnreadableReport(reason, info.value.detail)
+    assert read_track("not a track").reason == "payload"  # type: ignore[arg-type]
+
+
+def test_read_report_decodes_payloads_and_never_raises():
+    assert read_report(encode_track(full_track()), PROTOBUF) == report_from_track(full_track())
+    assert read_report(encode_track_json(full_track()), JSON) == report_from_track(full_track())
+    assert read_report(b"\xff\xfe", PROTOBUF).reason == "protobuf"
+    assert read_report(b"{", JSON).reason == "json"
+    assert read_report(b"", "text/plain").reason == "encoding"
+    assert read_report(123, PROTOBUF).reason == "payload"
+    unknown = Track(id="x", navigational_status=99, time_base=7).SerializeToString()  # type: ignore[arg-type]
+    r = read_report(unknown, PROTOBUF)
+    assert isinstance(r, TrackReport) and r.navigational_status == 15 and r.time_base == "unspecified"

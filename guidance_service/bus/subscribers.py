@@ -27,6 +27,7 @@ from guidance_service.identifiers import check_prefix
 from guidance_service.tracks.params import DEFAULT_TRACKS_PREFIX
 from guidance_service.tracks.table import TrackTable
 from guidance_service.wire.codec import MAX_PAYLOAD_BYTES
+from guidance_service.wire.reports import read_report
 
 QueueItem = tuple[bytes, str, str, float]
 
@@ -77,7 +78,8 @@ class IngestQueue:
         time_budget_s: float | None = None,
         clock: Callable[[], float] = time.perf_counter,
     ) -> int:
-        """Ingest up to ``max_items`` queued samples into ``table`` (oldest first) at ``now_s``;
+        """Read (:func:`~guidance_service.wire.reports.read_report`) and ingest up to ``max_items``
+        queued samples into ``table`` (oldest first) at ``now_s``;
         stop early once ``time_budget_s`` of ``clock`` has passed. Returns how many were ingested."""
         with self._lock:
             overflow = self.dropped_overflow - self._forwarded_overflow
@@ -98,7 +100,7 @@ class IngestQueue:
                 payload, encoding, key, _received = popleft()  # deque.popleft is thread-safe
             except IndexError:
                 break
-            ingest(payload, encoding, key, now_s)
+            ingest(read_report(payload, encoding), now_s, key)
             n += 1
             if deadline is not None and (n & 15) == 0 and clock() >= deadline:
                 break

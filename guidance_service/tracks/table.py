@@ -86,15 +86,17 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Iterator, Mapping
-from dataclasses import dataclass
-
-from google.protobuf import json_format
+from dataclasses import dataclass, replace
 
 from guidance_service.geodesy import GeodeticOriginLike, geodetic_to_ned
 from guidance_service.identifiers import check_chunk
 from guidance_service.tracks.params import TrackTableParams
-from guidance_service.wire.codec import WireDecodeError, decode_track, encoding_kind, validate_track
-from guidance_service.wire.track_pb2 import TimeBase, Track
+from guidance_service.tracks.report import (
+    TrackReport,
+    UnreadableReport,
+    number_outside,
+    out_of_range,
+)
 from guidance_service.world import Obstacle
 
 #: AIS "not available" values as they appear in a Track (SI units where the schema has them)
@@ -105,7 +107,6 @@ AIS_COURSE_NOT_AVAILABLE_DEG = 360.0
 AIS_LATITUDE_NOT_AVAILABLE_DEG = 91.0
 AIS_LONGITUDE_NOT_AVAILABLE_DEG = 181.0
 AIS_RATE_OF_TURN_NOT_AVAILABLE = -128.0
-_SCHEMA_MAX_SPEED_MPS = 100.0
 _EARTH_RADIUS_M = 6371008.8
 _DEG = math.pi / 180.0
 _DETAIL_CHARS = 200
@@ -143,11 +144,6 @@ REASONS = (
 )
 #: fields dropped (or fixed) with the track kept, counted in ``TrackTable.notices``
 NOTICES = ("heading_not_available", "rate_of_turn_not_available", "course_not_available_at_rest")
-_TIME_BASE_VALUES = {
-    "any": 0,
-    "simulation": TimeBase.TIME_BASE_SIMULATION,
-    "unix_utc": TimeBase.TIME_BASE_UNIX_UTC,
-}
 
 
 class RejectionCounts(Mapping[str, int]):
@@ -202,7 +198,8 @@ class TrackRecord:
     source: str
     identity: str
     timestamp_s: float
-    time_base: int
+    time_base: str
+    """``"unspecified"``, ``"simulation"`` or ``"unix_utc"``."""
     north_m: float
     east_m: float
     latitude_deg: float | None
@@ -218,6 +215,7 @@ class TrackRecord:
     expires_at_s: float
     mmsi: int | None
     navigational_status: int
+    """AIS navigational status code 0-15."""
     length_m: float
     beam_m: float
     updates: int
@@ -299,19 +297,11 @@ def _finite_or_raise(name: str, value: float) -> float:
     return float(value)
 
 
-def _as_bytes(payload: object) -> bytes:
-    if isinstance(payload, bytes):
-        return payload
-    if isinstance(payload, str):
-        return payload.encode("utf-8", errors="surrogatepass")
-    return bytes(payload)  # type: ignore[call-overload]
-
-
 class TrackTable:
     """Validated tracks keyed by ``"<source>/<identity>"`` (module docstring). One thread only.
 
-    ``ingest``/``ingest_track`` return True when the report was stored, False when it was
-    rejected (and counted); they never raise on bad payloads. ``now_s`` must be finite
+    :meth:`ingest` returns True when the report was stored, False when it was rejected (and
+    counted); it never raises on a bad report. ``now_s`` must be finite
     (``ValueError`` otherwise: that is a caller bug, not bad input).
     """
 
@@ -321,7 +311,7 @@ class TrackTable:
         self.params = p
         self._prefix_slash = p.key_prefix + "/"
         self._own = frozenset(p.own_ids)
-        self._want_tb = _TIME_BASE_VALUES[p.time_base]
+        self._want_tb = None if p.time_base == "any" else p.time_base
         self._entries: dict[str, _Entry] = {}
         self._order: list[str] | None = None
         self._next_expiry_s = math.inf
@@ -411,29 +401,11 @@ class TrackTable:
 
     # ------------------------------------------------------------------ ingest
 
-    def ingest(self, payload: object, encoding: object, key: object, now_s: float) -> bool:
-        """Decode, validate and store one Zenoh sample (``key`` may be None: no key check)."""
-        now_s = _finite_or_raise("now_s", now_s)
-        self.received += 1
-        key_source = key_id = None
-        if key is not None:
-            parsed = self._parse_key(key, now_s)
-            if parsed is None:
-                return False
-            key_source, key_id = parsed
-        try:
-            track = decode_track(payload, encoding)
-        except WireDecodeError as exc:
-            if exc.reason != "out_of_range":
-                return self._reject(exc.reason, exc.detail, key, now_s)
-            rescued = self._rescue(payload, encoding, exc, key, now_s)
-            if rescued is None:
-                return False
-            track = rescued
-        return self._admit(track, key_source, key_id, key, now_s)
+    def ingest(self, report: TrackReport | UnreadableReport, now_s: float, key: str | None = None) -> bool:
+        """Validate and store one report, its bus ``key`` checked when given (module docstring).
 
-    def ingest_track(self, track: Track, now_s: float, key: str | None = None) -> bool:
-        """Validate and store a decoded Track (a copy is stored; ``track`` is not modified)."""
+        An :class:`UnreadableReport` (or anything that is not a report) is counted under its
+        reason after the key check."""
         now_s = _finite_or_raise("now_s", now_s)
         self.received += 1
         key_source = key_id = None
@@ -442,19 +414,18 @@ class TrackTable:
             if parsed is None:
                 return False
             key_source, key_id = parsed
-        own = Track()
-        try:
-            own.CopyFrom(track)
-        except Exception as exc:
-            return self._reject("payload", f"not a Track: {type(exc).__name__}", key, now_s)
-        try:
-            validate_track(own)
-        except WireDecodeError as exc:
-            if exc.reason != "out_of_range":
-                return self._reject(exc.reason, exc.detail, key, now_s)
-            if not self._revalidate(own, key, now_s):
-                return False
-        return self._admit(own, key_source, key_id, key, now_s)
+        if not isinstance(report, TrackReport):
+            if isinstance(report, UnreadableReport):
+                return self._reject(report.reason, report.detail, key, now_s)
+            return self._reject("payload", f"not a TrackReport: {type(report).__name__}", key, now_s)
+        if out_of_range(report) is not None:
+            report, found = self._sanitize(report)
+            if found is None:
+                again = out_of_range(report)
+                found = None if again is None else ("out_of_range", again[1])
+            if found is not None:
+                return self._reject(found[0], found[1], key, now_s)
+        return self._admit(report, key_source, key_id, key, now_s)
 
     def _parse_key(self, key: object, now_s: float) -> tuple[str, str] | None:
         text = key if isinstance(key, str) else str(key)
@@ -467,80 +438,50 @@ class TrackTable:
             return None
         return source, kid
 
-    def _rescue(
-        self, payload: object, encoding: object, exc: WireDecodeError, key: object, now_s: float
-    ) -> Track | None:
-        """A payload the codec found out of range: apply the sentinel policy, then revalidate."""
-        raw = Track()
-        try:
-            data = _as_bytes(payload)
-            if encoding_kind(encoding) == "protobuf":
-                raw.ParseFromString(data)
-            else:
-                json_format.Parse(data.decode("utf-8"), raw)
-        except Exception:
-            self._reject(exc.reason, exc.detail, key, now_s)
-            return None
-        return raw if self._revalidate(raw, key, now_s) else None
+    def _sanitize(self, r: TrackReport) -> tuple[TrackReport, tuple[str, str] | None]:
+        """Sentinel policy and per-field reasons for a report with a number out of range.
 
-    def _revalidate(self, raw: Track, key: object, now_s: float) -> bool:
-        found = self._sanitize(raw)
-        if found is not None:
-            self._reject(found[0], found[1], key, now_s)
-            return False
-        try:
-            validate_track(raw)
-        except WireDecodeError as again:
-            self._reject(again.reason, again.detail, key, now_s)
-            return False
-        return True
-
-    def _sanitize(self, t: Track) -> tuple[str, str] | None:
-        """Sentinel policy and per-field reasons for a Track the codec found out of range.
-
-        Returns ``(reason, detail)`` of a rejection, or None after dropping harmless sentinels.
+        Returns the report (harmless sentinels dropped) and ``(reason, detail)`` of a rejection
+        or None.
         """
-        if t.HasField("latitude_deg") or t.HasField("longitude_deg"):
-            lat, lon = t.latitude_deg, t.longitude_deg
-            if not (math.isfinite(lat) and math.isfinite(lon)):
-                return "non_finite", f"latitude/longitude = {lat}, {lon}"
+        lat, lon = r.latitude_deg, r.longitude_deg
+        if lat is not None and lon is not None:
             if lat == AIS_LATITUDE_NOT_AVAILABLE_DEG or lon == AIS_LONGITUDE_NOT_AVAILABLE_DEG:
-                return "not_available_position", f"AIS not-available position ({lat}, {lon})"
-            if t.HasField("latitude_deg") and not -90.0 <= lat <= 90.0:
-                return "out_of_range_latitude", f"latitude_deg = {lat}"
-            if t.HasField("longitude_deg") and not -180.0 <= lon <= 180.0:
-                return "out_of_range_longitude", f"longitude_deg = {lon}"
-        sog = t.speed_over_ground_mps
-        if not math.isfinite(sog):
-            return "non_finite", f"speed_over_ground_mps = {sog}"
+                return r, ("not_available_position", f"AIS not-available position ({lat}, {lon})")
+            if outside := number_outside("latitude_deg", lat):
+                return r, ("out_of_range_latitude", outside)
+            if outside := number_outside("longitude_deg", lon):
+                return r, ("out_of_range_longitude", outside)
+        sog = r.speed_over_ground_mps
         if abs(sog - AIS_SPEED_NOT_AVAILABLE_MPS) <= AIS_SPEED_TOLERANCE_MPS:
-            return "not_available_speed", f"AIS not-available speed {sog} m/s (102.3 kn)"
-        if not 0.0 <= sog <= _SCHEMA_MAX_SPEED_MPS:
-            return "out_of_range_speed", f"speed_over_ground_mps = {sog}"
-        cog = t.course_over_ground_deg
+            return r, ("not_available_speed", f"AIS not-available speed {sog} m/s (102.3 kn)")
+        if outside := number_outside("speed_over_ground_mps", sog):
+            return r, ("out_of_range_speed", outside)
+        changes: dict[str, float | None] = {}
+        cog = r.course_over_ground_deg
         if cog == AIS_COURSE_NOT_AVAILABLE_DEG:
             if sog != 0.0:
-                return "not_available_course", f"AIS not-available course 360 at {sog} m/s"
-            t.course_over_ground_deg = 0.0
+                return r, ("not_available_course", f"AIS not-available course 360 at {sog} m/s")
+            changes["course_over_ground_deg"] = 0.0
             self._notice("course_not_available_at_rest")
-        elif not 0.0 <= cog < 360.0:
-            return ("non_finite" if not math.isfinite(cog) else "out_of_range_course"), f"course = {cog}"
-        if t.HasField("heading_deg"):
-            hdg = t.heading_deg
+        elif outside := number_outside("course_over_ground_deg", cog):
+            return r, ("out_of_range_course", outside)
+        hdg = r.heading_deg
+        if hdg is not None:
             if hdg == AIS_HEADING_NOT_AVAILABLE_DEG:
-                t.ClearField("heading_deg")
+                changes["heading_deg"] = None
                 self._notice("heading_not_available")
-            elif not 0.0 <= hdg < 360.0:
-                return (
-                    "non_finite" if not math.isfinite(hdg) else "out_of_range_heading"
-                ), f"heading = {hdg}"
-        return None
+            elif outside := number_outside("heading_deg", hdg):
+                return r, ("out_of_range_heading", outside)
+        return (replace(r, **changes) if changes else r), None  # type: ignore[arg-type]
 
     def _notice(self, name: str) -> None:
         self._notices[name] = self._notices.get(name, 0) + 1
 
-    def _admit(self, t: Track, key_source: str | None, key_id: str | None, key: object, now_s: float) -> bool:
-        """Semantic checks of a schema-valid Track against the table; store it when they pass."""
+    def _admit(
+        self, t: TrackReport, key_source: str | None, key_id: str | None, key: object, now_s: float
+    ) -> bool:
+        """Checks of an in-range report against the table; store it when they pass."""
         p = self.params
         ident = t.id if t.id else f"{t.mmsi:09d}"
         source = t.source
@@ -559,13 +500,11 @@ class TrackTable:
                     return self._reject("bad_key", str(exc), key, now_s)
                 source = key_source
         own = self._own
-        if own and (ident in own or (t.HasField("mmsi") and f"{t.mmsi:09d}" in own)):
+        if own and (ident in own or (t.mmsi is not None and f"{t.mmsi:09d}" in own)):
             return self._reject("own_vessel", f"own vessel {ident!r}", key, now_s)
         tb = t.time_base
-        if self._want_tb and tb and tb != self._want_tb:
-            return self._reject(
-                "time_base_mismatch", f"track on {TimeBase.Name(tb)}, table on {p.time_base}", key, now_s
-            )
+        if self._want_tb is not None and tb != "unspecified" and tb != self._want_tb:
+            return self._reject("time_base_mismatch", f"track on {tb}, table on {p.time_base}", key, now_s)
         ts = t.timestamp_s
         if ts > now_s + p.max_future_s:
             return self._reject(
@@ -582,9 +521,8 @@ class TrackTable:
         lo, hi = p.speed_range_mps
         if not lo <= sog <= hi:
             return self._reject("out_of_range_speed", f"speed {sog} m/s not in [{lo}, {hi}]", key, now_s)
-        lat = lon = None
-        if t.HasField("latitude_deg"):  # the codec guarantees both or neither
-            lat, lon = t.latitude_deg, t.longitude_deg
+        lat, lon = t.latitude_deg, t.longitude_deg  # both or neither (the wire format)
+        if lat is not None and lon is not None:
             lo, hi = p.latitude_range_deg
             if not lo <= lat <= hi:
                 return self._reject(
@@ -595,12 +533,10 @@ class TrackTable:
                 return self._reject(
                     "out_of_range_longitude", f"longitude {lon} not in [{lo}, {hi}]", key, now_s
                 )
-        rot = None
-        if t.HasField("rate_of_turn_dps"):
-            rot = t.rate_of_turn_dps
-            if rot == AIS_RATE_OF_TURN_NOT_AVAILABLE:
-                rot = None
-                self._notice("rate_of_turn_not_available")
+        rot = t.rate_of_turn_dps
+        if rot == AIS_RATE_OF_TURN_NOT_AVAILABLE:
+            rot = None
+            self._notice("rate_of_turn_not_available")
         tkey = f"{source}/{ident}" if source else ident
         entries = self._entries
         e = entries.get(tkey)
@@ -611,7 +547,7 @@ class TrackTable:
                 return self._reject("stale_update", f"timestamp {ts} < stored {prev_ts}", key, now_s)
             if ts == prev_ts:
                 return self._reject("duplicate", f"timestamp {ts} already stored", key, now_s)
-            if lat is not None and e.lat is not None:
+            if lat is not None and lon is not None and e.lat is not None:
                 dlon = lon - e.lon
                 if dlon > 180.0:  # across the antimeridian
                     dlon -= 360.0
@@ -648,12 +584,12 @@ class TrackTable:
         e.sog = sog
         e.vn = sog * math.cos(cog * _DEG)
         e.ve = sog * math.sin(cog * _DEG)
-        e.heading_deg = t.heading_deg if t.HasField("heading_deg") else None
+        e.heading_deg = t.heading_deg
         e.rot_dps = rot
         e.radius_m = t.radius_m if t.radius_m > 0.0 else p.default_radius_m
         e.interval_s = interval
         e.expiry_s = expiry
-        e.mmsi = t.mmsi if t.HasField("mmsi") else None
+        e.mmsi = t.mmsi
         e.status = t.navigational_status
         e.length_m = t.length_m
         e.beam_m = t.beam_m

@@ -15,7 +15,7 @@ json           not valid JSON for the message (syntax, unknown field, wrong type
 missing_id     a Track with neither ``id`` nor ``mmsi``
 bad_id         ``id`` or ``source`` is not usable as a Zenoh key chunk
 non_finite     NaN or +-Infinity in a double field (JSON "NaN"/"Infinity" included)
-out_of_range   a number outside its documented range (see :data:`TRACK_LIMITS`)
+out_of_range   a number outside its documented range (:data:`~guidance_service.tracks.report.REPORT_LIMITS`)
 =============  ============================================================================
 
 Encodings: ``application/protobuf`` (what the publishers send), ``zenoh/bytes`` (Zenoh's
@@ -44,6 +44,7 @@ from google.protobuf.message import Message
 from guidance_service.frames import deg, rad, wrap_2pi
 from guidance_service.geodesy import GeodeticOriginLike, geodetic_to_ned, ned_to_geodetic
 from guidance_service.identifiers import MAX_CHUNK_CHARS, check_chunk
+from guidance_service.tracks.report import OPTIONAL_NUMBERS, PLAIN_NUMBERS, number_outside
 from guidance_service.wire.track_pb2 import NavigationalStatus, TimeBase, Track
 from guidance_service.world import Obstacle
 
@@ -58,24 +59,6 @@ PROTOBUF_ENCODINGS = frozenset(
 )
 JSON_ENCODINGS = frozenset({"application/json", "text/json"})
 
-#: inclusive lower, exclusive-or-inclusive upper limits of Track numbers: name -> (lo, hi, hi_inclusive)
-TRACK_LIMITS: dict[str, tuple[float, float, bool]] = {
-    "timestamp_s": (0.0, 1.0e11, True),
-    "north_m": (-1.0e7, 1.0e7, True),
-    "east_m": (-1.0e7, 1.0e7, True),
-    "latitude_deg": (-90.0, 90.0, True),
-    "longitude_deg": (-180.0, 180.0, True),
-    "course_over_ground_deg": (0.0, 360.0, False),
-    "speed_over_ground_mps": (0.0, 100.0, True),
-    "heading_deg": (0.0, 360.0, False),
-    "rate_of_turn_dps": (-720.0, 720.0, True),
-    "length_m": (0.0, 1000.0, True),
-    "beam_m": (0.0, 1000.0, True),
-    "radius_m": (0.0, 10000.0, True),
-    "report_interval_s": (0.0, 86400.0, True),
-}
-_OPTIONAL_TRACK_NUMBERS = ("latitude_deg", "longitude_deg", "heading_deg", "rate_of_turn_dps")
-_PLAIN_TRACK_NUMBERS = tuple(k for k in TRACK_LIMITS if k not in _OPTIONAL_TRACK_NUMBERS)
 MAX_MMSI = 999_999_999
 _NAV_STATUS_NUMBERS = frozenset(NavigationalStatus.values())
 _TIME_BASE_NUMBERS = frozenset(TimeBase.values())
@@ -224,20 +207,25 @@ def _check_chunk(value: str, what: str) -> None:
         raise WireDecodeError("bad_id", str(exc)) from None
 
 
-def validate_track(track: Track) -> Track:
-    """Check a Track against the schema's rules; returns it (enums outside the schema are reset
-    to UNSPECIFIED in place). Raises :class:`WireDecodeError`."""
+def check_track_ids(track: Track) -> None:
+    """A Track has an id or an MMSI (``missing_id``); id and source are key chunks (``bad_id``)."""
     if track.id:
         _check_chunk(track.id, "id")
     elif not track.HasField("mmsi"):
         raise WireDecodeError("missing_id", "a track needs an id or an mmsi")
     if track.source:
         _check_chunk(track.source, "source")
+
+
+def validate_track(track: Track) -> Track:
+    """Check a Track against the schema's rules; returns it (enums outside the schema are reset
+    to UNSPECIFIED in place). Raises :class:`WireDecodeError`."""
+    check_track_ids(track)
     if track.HasField("mmsi") and track.mmsi > MAX_MMSI:
         raise WireDecodeError("out_of_range", f"mmsi {track.mmsi} has more than 9 digits")
-    for name in _PLAIN_TRACK_NUMBERS:
+    for name in PLAIN_NUMBERS:
         _check_number(name, getattr(track, name))
-    for name in _OPTIONAL_TRACK_NUMBERS:
+    for name in OPTIONAL_NUMBERS:
         if track.HasField(name):
             _check_number(name, getattr(track, name))
     if track.HasField("latitude_deg") != track.HasField("longitude_deg"):
@@ -252,10 +240,9 @@ def validate_track(track: Track) -> Track:
 def _check_number(name: str, v: float) -> None:
     if not math.isfinite(v):
         raise WireDecodeError("non_finite", f"{name} = {v}")
-    lo, hi, hi_inclusive = TRACK_LIMITS[name]
-    if v < lo or v > hi or (v == hi and not hi_inclusive):
-        right = "]" if hi_inclusive else ")"
-        raise WireDecodeError("out_of_range", f"{name} = {v} not in [{lo:g}, {hi:g}{right}")
+    detail = number_outside(name, v)
+    if detail is not None:
+        raise WireDecodeError("out_of_range", detail)
 
 
 def encode_track(track: Track) -> bytes:
@@ -274,6 +261,12 @@ def encode_track_json(track: Track) -> bytes:
     except WireDecodeError as exc:
         raise ValueError(f"cannot encode Track: {exc}") from None
     return _to_json(track)
+
+
+def parse_track(payload: object, encoding: object = "application/protobuf") -> Track:
+    """Parse a Track from a Zenoh payload and encoding without checking its fields (the track
+    table's path: :mod:`guidance_service.wire.reports`). Raises :class:`WireDecodeError`."""
+    return _parse(Track, payload, encoding)
 
 
 def decode_track(payload: object, encoding: object = "application/protobuf") -> Track:

@@ -20,14 +20,10 @@ from guidance_service.daemon.mission_store import (
 from guidance_service.frames import ned_to_body
 from guidance_service.geodesy import GeodeticOrigin, ned_to_geodetic
 from guidance_service.guidance.stepwise import GuidanceParams
+from guidance_service.mavlink.clock import VesselClock
 from guidance_service.mavlink.dialect import mavlink
-from guidance_service.mavlink.vessel_link import (
-    MissionDownload,
-    PoseTracker,
-    VesselClock,
-    item_point,
-    targets_from_items,
-)
+from guidance_service.mavlink.mission import MissionDownload, item_point, targets_from_items
+from guidance_service.mavlink.pose import PoseTracker
 from guidance_service.models.cse1 import CSE1_MODEL, VesselState
 from guidance_service.models.integrators import rk4_step
 from guidance_service.world import Obstacle

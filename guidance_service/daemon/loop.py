@@ -9,7 +9,7 @@ the planner step time is measured with the injected ``timer``.
 
 **Time.** All times are on the daemon's clock: by default the *vessel's* time (its MAVLink
 ``time_boot_ms``, extrapolated between samples at the observed rate, see
-:class:`guidance_service.mavlink.vessel_link.VesselClock`). A software-in-the-loop vessel run at a
+:class:`guidance_service.mavlink.clock.VesselClock`). A software-in-the-loop vessel run at a
 speedup therefore gets the same control, staleness and prediction as in real time. The control
 step uses the pose's own timestamp ``pose.t_s`` (dt between samples); ``now_s`` (>= ``pose.t_s``)
 is used for staleness, retries and planning.

@@ -7,7 +7,7 @@ directory, fsync, ``os.replace``) each time a target is reached or a mission is 
      "index": 2, "targets": 4, "updated_unix_s": 1767000000.0}
 
 ``mission`` is the mission's signature: for a vessel mission the hash of its downloaded items
-(:func:`guidance_service.mavlink.vessel_link.mission_signature`), for a config mission the hash of
+(:func:`guidance_service.mavlink.mission.mission_signature`), for a config mission the hash of
 its target list (:func:`targets_signature`). ``index`` is the index of the first target not yet
 reached (``targets`` = all reached). On start, :func:`resume_index` returns the stored index only
 when vessel id, source, signature and target count all match - a changed mission starts from its

@@ -33,7 +33,7 @@ import time
 from pathlib import Path
 
 from benchmarks.harness import Case
-from guidance_service.dashboard.server import dumps, sse_event
+from guidance_service.dashboard.sse import dumps, sse_event
 from guidance_service.dashboard.view_model import DashboardModel
 from guidance_service.encounters.types import Encounter, Role, Side, Situation
 from guidance_service.guidance.stepwise import GuidanceState

@@ -26,7 +26,9 @@ import pytest
 
 from guidance_service.bus.publishers import TelemetryPublisher
 from guidance_service.bus.session import open_session
-from guidance_service.dashboard.server import DashboardServer, main, parse_http, render_png
+from guidance_service.dashboard.figure import render_png
+from guidance_service.dashboard.http_server import parse_http
+from guidance_service.dashboard.server import DashboardServer, main
 from guidance_service.dashboard.view_model import DashboardModel
 from guidance_service.encounters.types import Encounter, Role, Side, Situation
 from guidance_service.guidance.stepwise import GuidanceState

@@ -7,25 +7,12 @@
                        [--stale-after S] [--lost-after S] [--allow-non-loopback]
                        [--snapshot FILE.png] [--snapshot-after S]
 
-* **Zenoh**: one session (peer by default, multicast and gossip scouting off, see
-  :mod:`guidance_service.bus.session`) subscribed to ``seaguide/vessels/**`` and
-  ``seaguide/tracks/**``. The Zenoh callbacks decode each sample into the
-  :class:`~guidance_service.dashboard.view_model.DashboardModel` under a lock (a few tens of
-  microseconds each). Topology: a peer receives what its direct neighbours publish; to see
-  the tracks a ``sil-vessel`` publishes through a listening daemon, either connect to both,
-  let both connect to the dashboard's ``--zenoh-listen`` endpoint, or be a ``--zenoh-mode
-  client`` of the daemon (a listening peer routes for its clients).
-* **HTTP** (standard library ``ThreadingHTTPServer``, default ``127.0.0.1:8080``, loopback
-  only unless ``--allow-non-loopback``): ``/`` the page, ``/app.js``, ``/style.css`` (all
-  served from the package: the page needs no internet), ``/events`` the Server-Sent Events
-  stream, ``/view.json`` the current view model once, ``/snapshot.png`` the current picture.
-* **Updates**: a ticker thread builds the view model ``--rate-hz`` times a second (default
-  10), serialises it **once** and hands the same bytes to every connected client's bounded
-  queue. A client first receives ``event: full`` (the whole view model, with the full track
-  histories), then ``event: tick`` (the same with only the new history points). A client that
-  falls behind (its queue full) gets a fresh ``full`` instead of the backlog.
-* ``--snapshot FILE.png``: listen for ``--snapshot-after`` seconds (default 3), render the
-  picture with matplotlib (no browser) and exit.
+One Zenoh session (:mod:`guidance_service.bus.session`) subscribed to ``<vessels_prefix>/**``
+and ``<tracks_prefix>/**``; its callbacks decode each sample into the
+:class:`~guidance_service.dashboard.view_model.DashboardModel` under a lock. A ticker thread
+builds the view ``--rate-hz`` times a second and hands one serialised event to every client
+(:mod:`.sse`); the HTTP side is :mod:`.http_server`, the picture :mod:`.figure`.
+``--snapshot FILE.png`` listens for ``--snapshot-after`` seconds, writes the picture and exits.
 
 Prints ``guidance-dashboard: serving http://HOST:PORT/ ...`` on stdout when ready. Exit status:
 0 on SIGINT/SIGTERM, 1 when Zenoh or the HTTP port cannot be opened, 2 for bad arguments (one
@@ -36,119 +23,32 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import ipaddress
-import json
 import logging
 import math
-import queue
 import signal
-import socket
 import sys
 import threading
 import time
 from collections.abc import Callable, Sequence
-from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
-from importlib import resources
-from pathlib import Path
+from http.server import ThreadingHTTPServer
 from typing import Any
 
 from guidance_service.cli.common import OneLineArgumentParser
-from guidance_service.dashboard.view_model import RISK_COLORS, DashboardModel, DashboardParams
-from guidance_service.frames import body_to_ned, rad
+from guidance_service.dashboard.figure import render_png
+from guidance_service.dashboard.http_server import (
+    DEFAULT_HTTP,
+    handler_class,
+    http_server,
+    load_static,
+    parse_http,
+)
+from guidance_service.dashboard.sse import Client, dumps, sse_event
+from guidance_service.dashboard.view_model import DashboardModel, DashboardParams
 from guidance_service.params.schema import ParamError
 
 PROG = "guidance-dashboard"
-DEFAULT_HTTP = "127.0.0.1:8080"
-STATIC_FILES = {
-    "/": ("index.html", "text/html; charset=utf-8"),
-    "/index.html": ("index.html", "text/html; charset=utf-8"),
-    "/app.js": ("app.js", "text/javascript; charset=utf-8"),
-    "/style.css": ("style.css", "text/css; charset=utf-8"),
-}
-#: ticks a slow client may have queued before it is resynchronised with a full view
-CLIENT_QUEUE_TICKS = 50
-#: a vessel colour per ``vessel["color"] % len`` (the same palette as app.js)
-VESSEL_COLORS = ("#1c7ed6", "#9c36b5", "#0ca678", "#f08c00", "#c2255c", "#495057")
 
 log = logging.getLogger(__name__)
-
-
-# --------------------------------------------------------------------------- the server
-
-
-def parse_http(text: str, allow_non_loopback: bool = False) -> tuple[str, int]:
-    """``(host, port)`` of ``HOST:PORT`` (``[v6]:PORT`` for IPv6; port 0 picks a free one).
-    ``ValueError`` for bad syntax, or a non-loopback host without ``allow_non_loopback``."""
-    if text.startswith("["):
-        host, bracket, rest = text[1:].partition("]")
-        if not bracket or not rest.startswith(":"):
-            raise ValueError(f"--http {text!r}: IPv6 address must be [addr]:port")
-        port_text = rest[1:]
-    else:
-        host, colon, port_text = text.rpartition(":")
-        if not colon or ":" in host:
-            raise ValueError(f"--http {text!r} is not HOST:PORT, e.g. {DEFAULT_HTTP}")
-    if not host:
-        raise ValueError(f"--http {text!r}: empty host")
-    if not port_text.isdigit() or not 0 <= int(port_text) <= 65535:
-        raise ValueError(f"--http {text!r}: port must be 0..65535")
-    if not allow_non_loopback:
-        try:
-            loopback = host == "localhost" or ipaddress.ip_address(host).is_loopback
-        except ValueError:
-            loopback = False
-        if not loopback:
-            raise ValueError(
-                f"--http {text!r} is not a loopback address; serving on a network interface "
-                "needs --allow-non-loopback"
-            )
-    return host, int(port_text)
-
-
-def load_static() -> dict[str, tuple[bytes, str]]:
-    """The page's files (path -> (bytes, content type)), read once from the package."""
-    base = resources.files("guidance_service.dashboard") / "static"
-    cache: dict[str, bytes] = {}
-    out = {}
-    for path, (name, ctype) in STATIC_FILES.items():
-        if name not in cache:
-            cache[name] = (base / name).read_bytes()
-        out[path] = (cache[name], ctype)
-    return out
-
-
-class _HTTPServer(ThreadingHTTPServer):
-    """``ThreadingHTTPServer`` whose closed or reset client connections are not tracebacks."""
-
-    daemon_threads = True
-
-    def handle_error(self, request: Any, client_address: Any) -> None:
-        exc = sys.exc_info()[1]
-        if isinstance(exc, ConnectionError | TimeoutError):
-            return
-        log.warning("HTTP request from %s failed: %s: %s", client_address, type(exc).__name__, exc)
-
-
-class _HTTPServer6(_HTTPServer):
-    address_family = socket.AF_INET6
-
-
-class _Client:
-    __slots__ = ("queue", "resync")
-
-    def __init__(self) -> None:
-        self.queue: queue.Queue[bytes] = queue.Queue(maxsize=CLIENT_QUEUE_TICKS)
-        self.resync = False
-
-
-def sse_event(event: str, data: bytes) -> bytes:
-    """One Server-Sent Event (``data`` is one line of compact JSON)."""
-    return b"event: " + event.encode() + b"\ndata: " + data + b"\n\n"
-
-
-def dumps(view: dict[str, Any]) -> bytes:
-    """Compact JSON of a view model (no NaN: the model holds only validated numbers)."""
-    return json.dumps(view, separators=(",", ":"), allow_nan=False).encode()
 
 
 class DashboardServer:
@@ -175,7 +75,7 @@ class DashboardServer:
         self.clock = clock
         self.rate_hz = float(rate_hz)
         self.static = load_static()
-        self._clients: set[_Client] = set()
+        self._clients: set[Client] = set()
         self._halt = threading.Event()
         self._subscribers: list[Any] = []
         self._session: Any = None
@@ -189,8 +89,7 @@ class DashboardServer:
         self.last_tick_bytes = 0
         self.httpd: ThreadingHTTPServer | None = None
         if http_host is not None:  # None: no HTTP (the --snapshot mode)
-            cls = _HTTPServer6 if ":" in http_host else _HTTPServer
-            self.httpd = cls((http_host, http_port), self._handler_class())
+            self.httpd = http_server(http_host, http_port, handler_class(self))
 
     # ------------------------------------------------------------------ Zenoh
 
@@ -228,27 +127,29 @@ class DashboardServer:
         with self.lock:
             return self.model.view(self.clock())
 
-    def _register(self) -> tuple[_Client, bytes]:
-        client = _Client()
+    def register(self) -> tuple[Client, bytes]:
+        """A new event-stream client and the full view it starts with."""
+        client = Client()
         with self.lock:
             data = dumps(self.model.view(self.clock()))
             self._clients.add(client)
         self.clients_served += 1
         return client, data
 
-    def _unregister(self, client: _Client) -> None:
+    def unregister(self, client: Client) -> None:
         with self.lock:
             self._clients.discard(client)
 
-    def _full_for(self, client: _Client) -> bytes:
+    def full_for(self, client: Client) -> bytes:
+        """A fresh full view for a client that fell behind (its queued ticks dropped)."""
         with self.lock:
-            while True:
-                try:
-                    client.queue.get_nowait()
-                except queue.Empty:
-                    break
+            client.drop_queued()
             client.resync = False
             return dumps(self.model.view(self.clock()))
+
+    def halted(self) -> bool:
+        """True once :meth:`stop` was called."""
+        return self._halt.is_set()
 
     @property
     def clients(self) -> int:
@@ -262,10 +163,7 @@ class DashboardServer:
             clients = tuple(self._clients)
         event = sse_event("tick", dumps(view))
         for client in clients:
-            try:
-                client.queue.put_nowait(event)
-            except queue.Full:
-                client.resync = True
+            client.offer(event)
         self.ticks += 1
         self.last_tick_bytes = len(event)
         return event
@@ -303,89 +201,6 @@ class DashboardServer:
         shown = f"[{host}]" if ":" in host else host
         return f"http://{shown}:{port}/"
 
-    def _handler_class(self) -> type[BaseHTTPRequestHandler]:
-        server = self
-
-        class Handler(BaseHTTPRequestHandler):
-            server_version = "guidance-dashboard"
-            protocol_version = "HTTP/1.1"
-
-            def log_message(self, format: str, *args: Any) -> None:
-                return
-
-            def _headers(self, status: int, ctype: str, length: int | None) -> None:
-                self.send_response(status)
-                self.send_header("Content-Type", ctype)
-                if length is not None:
-                    self.send_header("Content-Length", str(length))
-                self.send_header("Cache-Control", "no-store")
-                self.send_header("X-Content-Type-Options", "nosniff")
-                self.send_header(
-                    "Content-Security-Policy",
-                    "default-src 'self'; img-src 'self' data:; style-src 'self'; script-src 'self'",
-                )
-                self.end_headers()
-
-            def _send(self, status: int, ctype: str, body: bytes) -> None:
-                self._headers(status, ctype, len(body))
-                if self.command != "HEAD":
-                    self.wfile.write(body)
-
-            def do_HEAD(self) -> None:
-                self.do_GET()
-
-            def do_GET(self) -> None:
-                path = self.path.split("?", 1)[0]
-                try:
-                    if path in server.static:
-                        body, ctype = server.static[path]
-                        self._send(200, ctype, body)
-                    elif path == "/events":
-                        self._events()
-                    elif path == "/view.json":
-                        self._send(200, "application/json", dumps(server.view()))
-                    elif path == "/snapshot.png":
-                        self._send(200, "image/png", render_png_bytes(server.view()))
-                    elif path == "/favicon.ico":
-                        self._send(204, "image/x-icon", b"")
-                    else:
-                        self._send(404, "text/plain; charset=utf-8", b"not found\n")
-                except (BrokenPipeError, ConnectionResetError):
-                    return
-
-            def _events(self) -> None:
-                self.close_connection = True
-                self.send_response(200)
-                self.send_header("Content-Type", "text/event-stream")
-                self.send_header("Cache-Control", "no-store")
-                self.send_header("X-Accel-Buffering", "no")
-                self.end_headers()
-                if self.command == "HEAD":
-                    return
-                client, full = server._register()
-                try:
-                    self.wfile.write(b"retry: 1000\n\n" + sse_event("full", full))
-                    self.wfile.flush()
-                    while not server._halt.is_set():
-                        if client.resync:
-                            self.wfile.write(sse_event("full", server._full_for(client)))
-                            self.wfile.flush()
-                            continue
-                        try:
-                            event = client.queue.get(timeout=0.5)
-                        except queue.Empty:
-                            self.wfile.write(b": keep-alive\n\n")
-                            self.wfile.flush()
-                            continue
-                        self.wfile.write(event)
-                        self.wfile.flush()
-                except (BrokenPipeError, ConnectionResetError, OSError):
-                    pass
-                finally:
-                    server._unregister(client)
-
-        return Handler
-
     # ------------------------------------------------------------------ lifecycle
 
     def start(self) -> None:
@@ -416,263 +231,6 @@ class DashboardServer:
             with contextlib.suppress(Exception):
                 sub.undeclare()
         self._subscribers.clear()
-
-
-# --------------------------------------------------------------------------- PNG snapshot
-
-
-def _vessel_color(vessel: dict[str, Any]) -> str:
-    if vessel["status"] in ("stale", "lost"):
-        return "#9aa0a6"
-    return VESSEL_COLORS[int(vessel["color"]) % len(VESSEL_COLORS)]
-
-
-def _bounds(view: dict[str, Any]) -> tuple[float, float, float, float]:
-    ns: list[float] = []
-    es: list[float] = []
-
-    def add(n: float, e: float, r: float = 0.0) -> None:
-        ns.extend((n - r, n + r))
-        es.extend((e - r, e + r))
-
-    for v in view["vessels"]:
-        if v["pose"]:
-            add(v["pose"]["north_m"], v["pose"]["east_m"], 1.0)
-        for p in v["history"]:
-            add(p[0], p[1])
-        plan = v["plan"]
-        if plan:
-            for p in plan["waypoints"] + plan["segment"]:
-                add(p[0], p[1])
-            if plan["target"]:
-                add(plan["target"][0], plan["target"][1], 1.0)
-    for t in view["tracks"]:
-        add(t["north_m"], t["east_m"], t["radius_m"])
-    if not ns:
-        return -10.0, 10.0, -10.0, 10.0
-    n0, n1, e0, e1 = min(ns), max(ns), min(es), max(es)
-    span = max(n1 - n0, e1 - e0, 4.0) * 0.55 + 1.0
-    nc, ec = (n0 + n1) / 2, (e0 + e1) / 2
-    return nc - span, nc + span, ec - span, ec + span
-
-
-def _arrow(ax: Any, e: float, n: float, de: float, dn: float, color: str, lw: float = 1.3) -> None:
-    ax.annotate(
-        "",
-        xy=(e + de, n + dn),
-        xytext=(e, n),
-        arrowprops={"arrowstyle": "-|>", "color": color, "lw": lw, "shrinkA": 0, "shrinkB": 0},
-    )
-
-
-def render_figure(view: dict[str, Any], title: str = "seaguide dashboard") -> Any:
-    """A matplotlib figure of a view model: the map (east right, north up, metres) with every
-    vessel (heading, history, waypoints, current segment, target), every track with its 10 s
-    velocity vector and safety circle, encounter labels coloured by risk; a text panel per vessel."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    from matplotlib.colors import to_rgba
-    from matplotlib.figure import Figure
-    from matplotlib.patches import Circle, Polygon
-    from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
-
-    fig = Figure(figsize=(14.0, 8.0), dpi=100, layout="constrained")
-    gs = fig.add_gridspec(1, 2, width_ratios=(1.7, 1.0))
-    ax = fig.add_subplot(gs[0, 0])
-    side = fig.add_subplot(gs[0, 1])
-    side.axis("off")
-    ax.set_facecolor("#f4f8fb")
-    ax.set_aspect("equal")
-    n0, n1, e0, e1 = _bounds(view)
-    ax.set_xlim(e0, e1)
-    ax.set_ylim(n0, n1)
-    ax.grid(True, color="#d5dde5", lw=0.7)
-    ax.set_axisbelow(True)
-    ax.set_xlabel("east (m)")
-    ax.set_ylabel("north (m)")
-    times = [v["t_s"] for v in view["vessels"] if v["t_s"] is not None]
-    sub = f"{len(view['vessels'])} vessels, {len(view['tracks'])} tracks"
-    if times:
-        sub += f", t = {max(times):.1f} s"
-    ax.set_title(f"{title}  ({sub})", loc="left", fontsize=11)
-    span = e1 - e0
-    tracks = {t["key"]: t for t in view["tracks"]}
-    for t in view["tracks"]:
-        own = t["vessel"] is not None
-        color = "#adb5bd" if t["status"] == "stale" else "#495057"
-        ax.add_patch(
-            Circle(
-                (t["east_m"], t["north_m"]),
-                t["radius_m"],
-                facecolor=to_rgba(color, 0.0 if own else 0.08),
-                edgecolor=to_rgba(color, 0.5 if own else 0.9),
-                ls="--",
-                lw=0.9,
-            )
-        )
-        if own:
-            continue
-        ax.plot(t["east_m"], t["north_m"], "s", color=color, ms=4)
-        ve, vn = t["velocity_east_mps"] * 10.0, t["velocity_north_mps"] * 10.0
-        if math.hypot(ve, vn) > span * 0.005:
-            _arrow(ax, t["east_m"], t["north_m"], ve, vn, color)
-        ax.annotate(
-            t["id"],
-            (t["east_m"], t["north_m"]),
-            xytext=(5, -11),
-            textcoords="offset points",
-            fontsize=7,
-            color=color,
-        )
-    lines = []
-    order = sorted(view["vessels"], key=lambda v: v["status"] == "live")  # live ones on top
-    for v in order:
-        color = _vessel_color(v)
-        plan = v["plan"]
-        if plan:
-            wps = plan["waypoints"]
-            if wps:
-                ax.plot(
-                    [p[1] for p in wps], [p[0] for p in wps], "o:", color=color, ms=3.5, lw=0.8, alpha=0.8
-                )
-            seg = plan["segment"]
-            if seg:
-                ax.plot([p[1] for p in seg], [p[0] for p in seg], "-", color=color, lw=3.0, alpha=0.45)
-            if plan["target"]:
-                ax.plot(plan["target"][1], plan["target"][0], "P", color=color, ms=11, mec="white")
-        hist = v["history"]
-        if len(hist) > 1:
-            ax.plot([p[1] for p in hist], [p[0] for p in hist], "-", color=color, lw=1.6)
-        pose = v["pose"]
-        if pose:
-            n, e, h = pose["north_m"], pose["east_m"], rad(pose["heading_deg"])
-            size = span * 0.014
-            poly = []
-            for fwd, stbd in ((1.6, 0.0), (-0.9, 0.7), (-0.5, 0.0), (-0.9, -0.7)):  # BODY (surge, sway)
-                dn, de = body_to_ned(fwd * size, stbd * size, h)
-                poly.append((e + de, n + dn))
-            ax.add_patch(Polygon(poly, closed=True, facecolor=color, edgecolor="black", lw=0.6, zorder=5))
-            hn, he = body_to_ned(span * 0.06, 0.0, h)
-            _arrow(ax, e, n, he, hn, color, lw=1.6)
-            status = "" if v["status"] == "live" else f"  {v['status'].upper()} {v['age_s'] or 0.0:.1f} s"
-            ax.annotate(
-                v["id"] + status,
-                (e, n),
-                xytext=(9, -14),
-                textcoords="offset points",
-                fontsize=9,
-                color=color,
-                weight="bold",
-            )
-            for enc in v["encounters"]:
-                t = tracks.get(enc["obstacle_id"])
-                if t is None or enc["level"] == "clear":
-                    continue
-                ecol = RISK_COLORS[enc["level"]]
-                if enc["level"] in ("risk", "danger"):
-                    ax.plot([e, t["east_m"]], [n, t["north_m"]], "--", color=ecol, lw=1.0)
-                ax.annotate(
-                    enc["label"].replace(" | ", "\n"),
-                    (t["east_m"], t["north_m"]),
-                    xytext=(12, 12),
-                    textcoords="offset points",
-                    fontsize=7.5,
-                    color="white",
-                    bbox={"boxstyle": "round,pad=0.3", "fc": ecol, "ec": "none"},
-                    zorder=6,
-                )
-    for v in view["vessels"]:
-        lines.append(_panel_text(v))
-    scale = _nice(span / 5.0)
-    ax.add_artist(
-        AnchoredSizeBar(
-            ax.transData,
-            scale,
-            f"{scale:g} m",
-            "lower left",
-            pad=0.6,
-            frameon=False,
-            size_vertical=span * 0.003,
-        )
-    )
-    ax.annotate(
-        "N",
-        xy=(0.96, 0.97),
-        xytext=(0.96, 0.88),
-        xycoords="axes fraction",
-        ha="center",
-        arrowprops={"arrowstyle": "-|>", "color": "#333"},
-        fontsize=10,
-    )
-    if not view["vessels"] and not view["tracks"]:
-        ax.text(0.5, 0.5, "no telemetry received", transform=ax.transAxes, ha="center", color="#888")
-    side.text(
-        0.0,
-        1.0,
-        "\n\n".join(lines) or "no vessels",
-        va="top",
-        ha="left",
-        family="monospace",
-        fontsize=8,
-        transform=side.transAxes,
-    )
-    return fig
-
-
-def _nice(x: float) -> float:
-    """The largest of 1, 2, 5 x 10^k not above ``x`` (> 0)."""
-    k = math.floor(math.log10(x))
-    for m in (5.0, 2.0, 1.0):
-        if m * 10.0**k <= x:
-            return m * 10.0**k
-    return 10.0**k
-
-
-def _fmt(x: Any, fmt: str, unit: str = "") -> str:
-    return "-" if x is None else f"{x:{fmt}}{unit}"
-
-
-def _panel_text(v: dict[str, Any]) -> str:
-    p = v["panel"]
-    status = v["status"].upper() + ("" if v["age_s"] is None else f" ({v['age_s']:.1f} s)")
-    steps = p["planner_step_ms"] or {}
-    links = ", ".join(f"{k['name']} {_fmt(k['age_s'], '.1f', ' s')}" for k in p["links"]) or "-"
-    rt = p["rejected_tracks"]["total"] if p["rejected_tracks"] else None
-    rf = p["rejected_frames"]["total"] if p["rejected_frames"] else None
-    rows = [
-        f"{v['id']}  {status}",
-        f"  mode {p['mode'] or '-'}   autopilot {p['autopilot'] or '-'}",
-        f"  setpoint {p['setpoint_mode'] or '-'}   planner {p['planner'] or '-'}",
-        f"  speed {_fmt(p['speed_mps'], '.2f', ' m/s')}"
-        f"   to target {_fmt(p['distance_to_target_m'], '.2f', ' m')}",
-        f"  links {links}",
-        f"  rejected tracks {_fmt(rt, 'd')}   frames {_fmt(rf, 'd')}",
-        f"  planner step {_fmt(steps.get('last'), '.1f', ' ms')}"
-        f" (p95 {_fmt(steps.get('p95'), '.1f', ' ms')})",
-        f"  stuck planner {_fmt(p.get('stuck_fallbacks'), 'd')} of {_fmt(p.get('planner_steps'), 'd')} steps",
-    ]
-    for enc in v["encounters"]:
-        what, cpa = enc["label"].split(" | ")
-        rows.append(f"  [{enc['level']}] {enc['obstacle_id']}: {what}")
-        rows.append(f"      {cpa}")
-    return "\n".join(rows)
-
-
-def render_png_bytes(view: dict[str, Any]) -> bytes:
-    """:func:`render_figure` as PNG bytes."""
-    import io
-
-    buf = io.BytesIO()
-    render_figure(view).savefig(buf, format="png")
-    return buf.getvalue()
-
-
-def render_png(view: dict[str, Any], path: str | Path) -> Path:
-    """Write :func:`render_figure` of ``view`` to ``path`` (PNG); returns the path."""
-    out = Path(path)
-    out.write_bytes(render_png_bytes(view))
-    return out
 
 
 # --------------------------------------------------------------------------- CLI

@@ -441,3 +441,35 @@ def test_browser_greys_out_a_silent_vessel_with_its_age_and_shows_several_vessel
         session.close()
     assert re.fullmatch(r"LOST \d+\.\d s", badge or ""), badge
     assert keeps_status == "live"
+
+
+def test_a_slow_sse_client_is_resynchronised_instead_of_backlogged():
+    import io
+
+    from guidance_service.dashboard.sse import CLIENT_QUEUE_TICKS, Client, sse_event, stream
+
+    client = Client()
+    for k in range(CLIENT_QUEUE_TICKS):
+        client.offer(sse_event("tick", str(k).encode()))
+    assert not client.resync
+    client.offer(sse_event("tick", b"late"))
+    assert client.resync and client.queue.qsize() == CLIENT_QUEUE_TICKS
+
+    def resync(c: Client) -> bytes:
+        c.drop_queued()
+        c.resync = False
+        return b'{"fresh":1}'
+
+    calls = [0]
+
+    def halted() -> bool:
+        calls[0] += 1
+        return calls[0] > 3
+
+    out = io.BytesIO()
+    client.offer(sse_event("tick", b"x"))  # dropped by the resync
+    stream(out, client, b'{"first":1}', resync, halted)
+    text = out.getvalue().decode()
+    assert text.startswith('retry: 1000\n\nevent: full\ndata: {"first":1}\n\n')
+    assert 'event: full\ndata: {"fresh":1}\n\n' in text and "data: x" not in text
+    assert text.endswith(": keep-alive\n\n")  # nothing queued after the resync

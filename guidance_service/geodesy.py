@@ -1,4 +1,4 @@
-"""Geodetic origin of the local NED frame and the conversions at the wire's edge (pymap3d, WGS-84).
+"""Geodetic origin of the local NED frame and the conversions to and from it (pymap3d, WGS-84).
 
 The planners work in a local NED frame (thesis section 4.2); tracks and telemetry optionally
 carry latitude/longitude as well. The local frame is the tangent plane at the origin, so a

@@ -1,33 +1,18 @@
 """Zenoh sessions on explicit endpoints only (eclipse-zenoh 1.x).
 
-Every session seaguide opens is built by :func:`zenoh_config`, which:
-
-* sets ``mode`` to ``peer`` or ``client`` (a router needs ``zenohd``; not supported here);
-* sets ``listen/endpoints`` and ``connect/endpoints`` to exactly the given lists. An empty
-  listen list really means "do not listen": Zenoh's own default for a peer would be
-  ``tcp/[::]:0``, i.e. every interface;
-* disables **multicast scouting** (``scouting/multicast/enabled: false``): no UDP multicast
-  discovery is sent or answered, so two test runs or two vessels on one host never find each
-  other by accident;
-* disables **gossip scouting** (``scouting/gossip/enabled: false``): a session never learns
-  other nodes' locators from its neighbours and auto-connects to them, so it talks only to the
-  endpoints the configuration names. Consequence for topologies: a peer does not forward
-  between two other peers, but a *listening peer routes for its clients*. For a hub (e.g. the
-  guidance daemon listens, ``sil-vessel`` and a viewer connect), make the others clients or
-  connect every pair of peers explicitly;
-* disables the admin space;
-* rejects any **listen endpoint that is not loopback** (``127.0.0.0/8``, ``::1``,
-  ``localhost`` or a unix socket) unless ``allow_non_loopback=True`` - listening on a real
-  interface exposes the vessel's control bus to the network and must be a deliberate choice.
-  Connect endpoints may name any host (connecting to a remote router is an outbound choice).
+Every session is built by :func:`zenoh_config`: ``mode`` ``peer`` or ``client`` (no router);
+``listen/endpoints`` and ``connect/endpoints`` exactly as given (an empty listen list listens
+nowhere); multicast and gossip scouting off (a session talks only to the endpoints named; a
+listening peer routes for its clients, a peer does not forward between two other peers); the
+admin space off. A listen endpoint that is not loopback (``127.0.0.0/8``, ``::1``,
+``localhost``, a unix socket) is refused unless ``allow_non_loopback=True``; connect endpoints
+may name any host.
 
 Endpoints are ``<protocol>/<host>:<port>[?metadata][#config]`` with protocol ``tcp``, ``udp``,
-``tls``, ``quic`` or ``ws``, or ``unixsock-stream/<path>``; e.g. ``tcp/127.0.0.1:7447``,
-``tcp/[::1]:7447``. Listen port 0 picks a free port.
-
-Opening: a *client* fails at once (:class:`ZenohOpenError`) when none of its connect endpoints
-answers; a *peer* opens anyway and keeps retrying its connect endpoints in the background (so
-the two processes may start in either order). A listen endpoint already in use fails the open.
+``tls``, ``quic`` or ``ws``, or ``unixsock-stream/<path>``; listen port 0 picks a free port.
+Opening: a *client* fails (:class:`ZenohOpenError`) when no connect endpoint answers; a *peer*
+opens and keeps retrying its connect endpoints; a listen endpoint in use fails the open.
+Topologies: ``docs/links.md``.
 """
 
 from __future__ import annotations

@@ -1,18 +1,13 @@
 """Zenoh adapter of the track table: subscribe to ``<prefix>/**`` and queue raw samples.
 
-Threads: Zenoh calls :meth:`TrackSubscriber._on_sample` on one of its own threads. That callback
-does almost nothing - it converts the sample to ``(payload bytes, encoding string, key string,
-receive time)`` and appends it to a bounded :class:`IngestQueue` (a ``collections.deque`` with
-``maxlen``: when full, the *oldest* queued payload is dropped and counted, so a flood never blocks
-Zenoh and never starves fresh reports). Payloads larger than the codec's limit are counted and
-not queued at all (a flood of big payloads cannot exhaust memory). The planning thread calls
-:meth:`IngestQueue.drain` once per step: it hands at most ``max_items`` samples (and optionally at
-most ``time_budget_s`` of CPU) to the :class:`~guidance_service.tracks.table.TrackTable`, so the
-step time stays bounded whatever arrives; the rest waits for the next step. Losses before the
-table (``queue_overflow``, ``too_large``) are forwarded to the table's counters at each drain.
-
-``clock`` (receive time) defaults to ``time.monotonic``; it only feeds link health (age of the
-last sample), never the table's validation, which runs on the ``now_s`` the caller passes.
+The Zenoh callback only appends ``(payload, encoding, key, receive time)`` to a bounded
+:class:`IngestQueue` (full: the oldest is dropped and counted, ``queue_overflow``; larger than
+:data:`~guidance_service.wire.codec.MAX_PAYLOAD_BYTES`: counted, ``too_large``, not queued). The
+planning thread drains at most ``max_items`` samples (and ``time_budget_s`` of CPU) per step
+through :func:`~guidance_service.wire.reports.read_report` into the
+:class:`~guidance_service.tracks.table.TrackTable`; the losses before the table are forwarded to
+its counters at each drain. ``clock`` (receive time, default ``time.monotonic``) feeds link
+health only. Design notes: ``docs/links.md``.
 """
 
 from __future__ import annotations

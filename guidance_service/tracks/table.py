@@ -1,9 +1,10 @@
 """The track table: validated, expiring reports of other vessels, predicted to the planning time.
 
-Pure: no clock (the caller passes ``now_s``), no I/O, no logging. :class:`TrackTable` is a
-mutable object **owned by one thread** (the daemon's planning thread): Zenoh callbacks never
-touch it; they queue raw payloads (:mod:`guidance_service.bus.subscribers`) and the
-planning thread drains the queue into the table. It is not thread-safe and needs no lock.
+Pure: no clock (the caller passes ``now_s``), no I/O, no logging. The input is a
+:class:`~guidance_service.tracks.report.TrackReport` (the wire layer reads it,
+:mod:`guidance_service.wire.reports`), or an
+:class:`~guidance_service.tracks.report.UnreadableReport` counted under its reason.
+:class:`TrackTable` is owned by one thread (the planning thread); it is not thread-safe.
 
 Time base
 ---------
@@ -17,7 +18,7 @@ timestamp only. When the vessel link's clock restarts (a new simulation), call :
 Identity and keys
 -----------------
 A track is identified by ``(source, identity)`` where identity is the id, or the 9-digit MMSI
-when the id is empty (:func:`~guidance_service.wire.codec.track_identity`). The table key and the
+when the id is empty (:attr:`~guidance_service.tracks.report.TrackReport.identity`). The table key and the
 :class:`~guidance_service.world.Obstacle` id are ``"<source>/<identity>"`` (just the identity
 when there is no source), so two producers reporting the same id never merge.
 When a Zenoh key is given it must be ``<key_prefix>/<source>/<id>`` (else ``bad_key``); its last
@@ -30,10 +31,10 @@ Validation (each rejection counted under one stable reason, first failing check 
 reason                       condition
 ===========================  ==============================================================
 bad_key                      key not ``<key_prefix>/<source>/<id>``
-payload, encoding,           the codec's reasons (:mod:`guidance_service.wire.codec`):
-too_large, protobuf, json,   undecodable, no id, NaN/inf, a number outside the schema
-missing_id, bad_id,          (``out_of_range`` is kept only for fields without their own
-non_finite, out_of_range     reason below, e.g. ``length_m``)
+payload, encoding,           the wire reader's reasons (:mod:`guidance_service.wire.reports`):
+too_large, protobuf, json,   undecodable, no id, NaN/inf, a 10-digit MMSI, latitude without
+missing_id, bad_id,          longitude; and ``out_of_range``: a number outside
+non_finite, out_of_range     ``REPORT_LIMITS`` without its own reason below (e.g. ``length_m``)
 not_available_position       AIS "not available" latitude 91 or longitude 181
 out_of_range_latitude        latitude outside [-90, 90] or ``latitude_range_deg``
 out_of_range_longitude       longitude outside [-180, 180] or ``longitude_range_deg``
@@ -66,9 +67,8 @@ AIS "not available" sentinels (ITU-R M.1371), per field:
 * latitude 91 / longitude 181: the position is unknown: rejected (``not_available_position``).
 
 The jump check compares a new report with the *stored* one of the same track (geodetic
-distance, equirectangular, when both carry latitude/longitude; else north/east). A rejected
-jump leaves the stored report in place; if the new position is genuine, the track expires and
-the next report starts it afresh.
+distance, equirectangular, when both carry latitude/longitude; else north/east); a rejected
+jump leaves the stored report in place.
 
 Expiry and prediction
 ---------------------

@@ -111,9 +111,9 @@ class _Feeder:
         ingest = self.table.ingest
         n = 0
         for payload, enc, key, now in self.rounds[self.k]:
-            n += ingest(payload, enc, key, now)
+            n += ingest(read_report(payload, enc), now, key)
         for payload, enc, key, _now in self.junk:
-            ingest(payload, enc, key, self.rounds[self.k][0][3])
+            ingest(read_report(payload, enc), self.rounds[self.k][0][3], key)
         self.k += 1
         return n
 
@@ -142,7 +142,7 @@ def cases() -> list[Case]:
     def flood() -> None:
         ingest = flood_table.ingest
         for payload, enc, key, now in junk:
-            ingest(payload, enc, key, now)
+            ingest(read_report(payload, enc), now, key)
 
     junk_pb = [j for j in junk if j[1] == PB][:1000]
     junk_table = TrackTable()
@@ -150,7 +150,7 @@ def cases() -> list[Case]:
     def junk_only() -> None:
         ingest = junk_table.ingest
         for payload, enc, key, now in junk_pb:
-            ingest(payload, enc, key, now)
+            ingest(read_report(payload, enc), now, key)
 
     queue = IngestQueue(maxlen=20_000)
     queue_table = _table_with(N_TRACKS, origin=False)

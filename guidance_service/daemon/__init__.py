@@ -1,4 +1,4 @@
-"""``guidance-service``: the long-running guidance daemon (issue 5).
+"""``guidance-service``: the long-running guidance daemon.
 
 The daemon runs the same core as ``guidance-sim`` (stepwise guidance of
 :mod:`guidance_service.guidance.stepwise`, the backstepping controller of

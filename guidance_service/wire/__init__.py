@@ -1,4 +1,6 @@
-"""Wire messages (``proto/seaguide/v1``): generated protobuf classes and the codec.
+"""Wire messages (``proto/seaguide/v1``) and their mapping to domain types: the generated protobuf
+classes, the codec (:mod:`.codec`), ``Track`` -> ``TrackReport`` (:mod:`.reports`) and the
+telemetry message builders (:mod:`.telemetry`). No Zenoh, no track table.
 
 ``track_pb2`` / ``telemetry_pb2`` are generated and committed; regenerate them with
 ``python -m guidance_service.wire.generate`` after editing a ``.proto`` file.

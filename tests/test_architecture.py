@@ -16,7 +16,7 @@ The checker itself is exercised on small synthetic sources first.
 from __future__ import annotations
 
 import ast
-from collections.abc import Iterable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -88,9 +88,8 @@ def package_of(module: str) -> str | None:
     return parts[1]
 
 
-def targets(imp: Import, modules: Iterable[str]) -> list[str]:
+def targets(imp: Import, known: set[str]) -> list[str]:
     """Modules an import loads: ``from guidance_service import frames`` loads ``guidance_service.frames``."""
-    known = set(modules)
     subs = [f"{imp.module}.{n}" for n in imp.names if f"{imp.module}.{n}" in known]
     return subs if subs and imp.module == "guidance_service" else [imp.module, *subs]
 
@@ -98,13 +97,14 @@ def targets(imp: Import, modules: Iterable[str]) -> list[str]:
 def package_graph(imports: Mapping[str, list[Import]]) -> dict[str, set[str]]:
     """Package -> packages it imports (self-edges dropped)."""
     graph: dict[str, set[str]] = {}
+    known = set(imports)
     for importer, imps in imports.items():
         src = package_of(importer)
         if src is None:
             continue
         graph.setdefault(src, set())
         for imp in imps:
-            for target in targets(imp, imports):
+            for target in targets(imp, known):
                 dst = package_of(target)
                 if dst is not None and dst != src:
                     graph[src].add(dst)

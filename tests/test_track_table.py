@@ -156,6 +156,13 @@ def test_the_table_takes_a_domain_report_without_any_wire_message():
     assert table.counts.as_dict() == {"time_base_mismatch": 1, "out_of_range": 1, "not_available_position": 1}
 
 
+@pytest.mark.parametrize("name", ["north_m", "speed_over_ground_mps", "course_over_ground_deg", "radius_m"])
+def test_a_domain_report_with_a_nan_is_rejected_never_stored(name):
+    table = TrackTable()
+    assert not table.ingest(_report(**{name: math.nan}), 10.0)
+    assert len(table) == 0 and table.rejected == 1
+
+
 def test_an_unreadable_report_is_counted_under_its_reason_after_the_key_check():
     table = TrackTable()
     assert not table.ingest(UnreadableReport("protobuf", "bad bytes"), 10.0, key())

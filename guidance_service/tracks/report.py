@@ -11,7 +11,9 @@ so the table counts it like any other rejection.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+import operator
+from typing import NamedTuple
 
 #: clocks a report may be stamped on (``"unspecified"``: judged by its timestamp only)
 REPORT_TIME_BASES = ("unspecified", "simulation", "unix_utc")
@@ -38,12 +40,28 @@ REPORT_LIMITS: dict[str, tuple[float, float, bool]] = {
 OPTIONAL_NUMBERS = ("latitude_deg", "longitude_deg", "heading_deg", "rate_of_turn_dps")
 #: the numbers always present, in the order they are checked
 PLAIN_NUMBERS = tuple(k for k in REPORT_LIMITS if k not in OPTIONAL_NUMBERS)
+_PLAIN_VALUES = operator.attrgetter(*PLAIN_NUMBERS)
+_OPTIONAL_VALUES = operator.attrgetter(*OPTIONAL_NUMBERS)
 
 
-@dataclass(frozen=True, slots=True)
-class TrackReport:
-    """One report of a vessel. ``id`` may be empty when ``mmsi`` (at most 9 digits) is given; 0 in
-    ``length_m``/``beam_m``/``radius_m``/``report_interval_s`` means "not given"."""
+def _inclusive_hi(name: str) -> float:
+    """The upper limit as an inclusive bound (``v < hi`` is ``v <= nextafter(hi, -inf)``)."""
+    _, hi, hi_inclusive = REPORT_LIMITS[name]
+    return hi if hi_inclusive else math.nextafter(hi, -math.inf)
+
+
+_PLAIN_LO = tuple(REPORT_LIMITS[k][0] for k in PLAIN_NUMBERS)
+_PLAIN_HI = tuple(_inclusive_hi(k) for k in PLAIN_NUMBERS)
+_OPTIONAL_LIMITS = tuple((k, REPORT_LIMITS[k][0], _inclusive_hi(k)) for k in OPTIONAL_NUMBERS)
+
+
+class TrackReport(NamedTuple):
+    """One report of a vessel (immutable). ``id`` may be empty when ``mmsi`` (at most 9 digits) is
+    given; 0 in ``length_m``/``beam_m``/``radius_m``/``report_interval_s`` means "not given".
+
+    A named tuple rather than a frozen dataclass: one is built per received report, and a frozen
+    dataclass's ``__init__`` (one ``object.__setattr__`` per field) costs about six times as much.
+    """
 
     id: str
     source: str
@@ -71,8 +89,7 @@ class TrackReport:
         return self.id if self.id else f"{self.mmsi:09d}"
 
 
-@dataclass(frozen=True, slots=True)
-class UnreadableReport:
+class UnreadableReport(NamedTuple):
     """A payload that did not make a report; ``reason`` is one of the table's ``REASONS``."""
 
     reason: str
@@ -81,24 +98,26 @@ class UnreadableReport:
 
 def out_of_range(report: TrackReport) -> tuple[str, str] | None:
     """``(name, detail)`` of the first number outside :data:`REPORT_LIMITS` (always-present
-    numbers first, then the given optional ones), or None."""
-    for name in PLAIN_NUMBERS:
-        found = number_outside(name, getattr(report, name))
-        if found is not None:
-            return name, found
-    for name in OPTIONAL_NUMBERS:
-        v = getattr(report, name)
-        if v is not None:
-            found = number_outside(name, v)
-            if found is not None:
-                return name, found
+    numbers first, then the given optional ones; NaN counts as outside), or None."""
+    plain = _PLAIN_VALUES(report)
+    if not (all(map(operator.le, _PLAIN_LO, plain)) and all(map(operator.le, plain, _PLAIN_HI))):
+        for name, lo, hi, v in zip(PLAIN_NUMBERS, _PLAIN_LO, _PLAIN_HI, plain, strict=True):
+            if not lo <= v <= hi:
+                return name, _detail(name, v)
+    for (name, lo, hi), v in zip(_OPTIONAL_LIMITS, _OPTIONAL_VALUES(report), strict=True):
+        if v is not None and not lo <= v <= hi:
+            return name, _detail(name, v)
     return None
+
+
+def _detail(name: str, v: float) -> str:
+    lo, hi, hi_inclusive = REPORT_LIMITS[name]
+    return f"{name} = {v} not in [{lo:g}, {hi:g}{']' if hi_inclusive else ')'}"
 
 
 def number_outside(name: str, v: float) -> str | None:
-    """The detail ``"name = v not in [lo, hi]"`` when ``v`` is outside ``REPORT_LIMITS[name]``, else None."""
-    lo, hi, hi_inclusive = REPORT_LIMITS[name]
-    if v < lo or v > hi or (v == hi and not hi_inclusive):
-        right = "]" if hi_inclusive else ")"
-        return f"{name} = {v} not in [{lo:g}, {hi:g}{right}"
-    return None
+    """The detail ``"name = v not in [lo, hi]"`` when ``v`` is outside ``REPORT_LIMITS[name]``
+    (NaN included), else None."""
+    if REPORT_LIMITS[name][0] <= v <= _inclusive_hi(name):
+        return None
+    return _detail(name, v)

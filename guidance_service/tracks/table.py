@@ -86,7 +86,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Iterator, Mapping
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 from guidance_service.geodesy import GeodeticOriginLike, geodetic_to_ned
 from guidance_service.identifiers import check_chunk
@@ -473,7 +473,7 @@ class TrackTable:
                 self._notice("heading_not_available")
             elif outside := number_outside("heading_deg", hdg):
                 return r, ("out_of_range_heading", outside)
-        return (replace(r, **changes) if changes else r), None  # type: ignore[arg-type]
+        return (r._replace(**changes) if changes else r), None
 
     def _notice(self, name: str) -> None:
         self._notices[name] = self._notices.get(name, 0) + 1

@@ -11,6 +11,7 @@ left to the table. Enum numbers outside the schema read as unspecified.
 from __future__ import annotations
 
 import math
+import operator
 
 from guidance_service.tracks.report import (
     AIS_STATUS_NOT_DEFINED,
@@ -33,53 +34,52 @@ _TIME_BASE_NAMES = {
     TimeBase.TIME_BASE_UNIX_UTC: "unix_utc",
 }
 _NAV_STATUS_NUMBERS = frozenset(NavigationalStatus.values())
+_PLAIN_VALUES = operator.attrgetter(*PLAIN_NUMBERS)
 
 
 def report_from_track(track: Track) -> TrackReport:
     """The report of a decoded ``Track`` (the message is not modified). Raises :class:`WireDecodeError`."""
     if not isinstance(track, Track):
         raise WireDecodeError("payload", f"not a Track: {type(track).__name__}")
+    has = track.HasField
+    mmsi = track.mmsi if has("mmsi") else None
     check_track_ids(track)
-    has_mmsi = track.HasField("mmsi")
-    if has_mmsi and track.mmsi > MAX_MMSI:
-        raise WireDecodeError("out_of_range", f"mmsi {track.mmsi} has more than 9 digits")
-    for name in PLAIN_NUMBERS:
-        v = getattr(track, name)
-        if not math.isfinite(v):
-            raise WireDecodeError("non_finite", f"{name} = {v}")
-    optional = {}
-    for name in OPTIONAL_NUMBERS:
-        if track.HasField(name):
-            v = getattr(track, name)
-            if not math.isfinite(v):
+    if mmsi is not None and mmsi > MAX_MMSI:
+        raise WireDecodeError("out_of_range", f"mmsi {mmsi} has more than 9 digits")
+    plain = _PLAIN_VALUES(track)
+    optional = [getattr(track, name) if has(name) else None for name in OPTIONAL_NUMBERS]
+    total = sum(plain) + sum(v for v in optional if v is not None)
+    if total - total != 0.0:  # a NaN or an infinity somewhere (or an overflow of the sum: no fault)
+        for name, v in (
+            *zip(PLAIN_NUMBERS, plain, strict=True),
+            *zip(OPTIONAL_NUMBERS, optional, strict=True),
+        ):
+            if v is not None and not math.isfinite(v):
                 raise WireDecodeError("non_finite", f"{name} = {v}")
-            optional[name] = v
-        else:
-            optional[name] = None
-    if (optional["latitude_deg"] is None) != (optional["longitude_deg"] is None):
+    lat, lon, heading, rot = optional
+    if (lat is None) != (lon is None):
         raise WireDecodeError("out_of_range", "latitude_deg and longitude_deg must be given together")
     status = track.navigational_status
+    t, north, east, cog, sog, length, beam, radius, interval = plain
     return TrackReport(
-        id=track.id,
-        source=track.source,
-        timestamp_s=track.timestamp_s,
-        time_base=_TIME_BASE_NAMES.get(track.time_base, "unspecified"),
-        north_m=track.north_m,
-        east_m=track.east_m,
-        course_over_ground_deg=track.course_over_ground_deg,
-        speed_over_ground_mps=track.speed_over_ground_mps,
-        latitude_deg=optional["latitude_deg"],
-        longitude_deg=optional["longitude_deg"],
-        heading_deg=optional["heading_deg"],
-        rate_of_turn_dps=optional["rate_of_turn_dps"],
-        mmsi=track.mmsi if has_mmsi else None,
-        length_m=track.length_m,
-        beam_m=track.beam_m,
-        radius_m=track.radius_m,
-        navigational_status=(
-            navigational_status_to_ais(status) if status in _NAV_STATUS_NUMBERS else AIS_STATUS_NOT_DEFINED
-        ),
-        report_interval_s=track.report_interval_s,
+        track.id,
+        track.source,
+        t,
+        _TIME_BASE_NAMES.get(track.time_base, "unspecified"),
+        north,
+        east,
+        cog,
+        sog,
+        lat,
+        lon,
+        heading,
+        rot,
+        mmsi,
+        length,
+        beam,
+        radius,
+        navigational_status_to_ais(status) if status in _NAV_STATUS_NUMBERS else AIS_STATUS_NOT_DEFINED,
+        interval,
     )
 
 

@@ -52,6 +52,7 @@ def _inclusive_hi(name: str) -> float:
 
 _PLAIN_LO = tuple(REPORT_LIMITS[k][0] for k in PLAIN_NUMBERS)
 _PLAIN_HI = tuple(_inclusive_hi(k) for k in PLAIN_NUMBERS)
+_NO_OPTIONAL = (None,) * len(OPTIONAL_NUMBERS)
 _OPTIONAL_LIMITS = tuple((k, REPORT_LIMITS[k][0], _inclusive_hi(k)) for k in OPTIONAL_NUMBERS)
 
 
@@ -104,7 +105,10 @@ def out_of_range(report: TrackReport) -> tuple[str, str] | None:
         for name, lo, hi, v in zip(PLAIN_NUMBERS, _PLAIN_LO, _PLAIN_HI, plain, strict=True):
             if not lo <= v <= hi:
                 return name, _detail(name, v)
-    for (name, lo, hi), v in zip(_OPTIONAL_LIMITS, _OPTIONAL_VALUES(report), strict=True):
+    optional = _OPTIONAL_VALUES(report)
+    if optional == _NO_OPTIONAL:
+        return None
+    for (name, lo, hi), v in zip(_OPTIONAL_LIMITS, optional, strict=True):
         if v is not None and not lo <= v <= hi:
             return name, _detail(name, v)
     return None

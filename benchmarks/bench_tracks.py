@@ -14,10 +14,11 @@ import math
 import random
 
 from benchmarks.harness import Case
-from guidance_service.links.track_subscriber import IngestQueue
+from guidance_service.bus.subscribers import IngestQueue
+from guidance_service.geodesy import GeodeticOrigin, ned_to_geodetic
 from guidance_service.tracks import TrackTable, TrackTableParams
 from guidance_service.wire.codec import encode_track_json, track_from_obstacle
-from guidance_service.wire.geo import GeodeticOrigin, ned_to_geodetic
+from guidance_service.wire.reports import read_report
 from guidance_service.wire.track_pb2 import Track
 from guidance_service.world import Obstacle
 
@@ -110,9 +111,9 @@ class _Feeder:
         ingest = self.table.ingest
         n = 0
         for payload, enc, key, now in self.rounds[self.k]:
-            n += ingest(payload, enc, key, now)
+            n += ingest(read_report(payload, enc), now, key)
         for payload, enc, key, _now in self.junk:
-            ingest(payload, enc, key, self.rounds[self.k][0][3])
+            ingest(read_report(payload, enc), self.rounds[self.k][0][3], key)
         self.k += 1
         return n
 
@@ -120,7 +121,7 @@ class _Feeder:
 def _table_with(n: int, origin: bool) -> TrackTable:
     table = TrackTable(TrackTableParams(max_tracks=max(1000, n), max_age_s=86400.0))
     for payload, enc, key, now in _rounds(n, 1)[0]:
-        table.ingest(payload, enc, key, now)
+        table.ingest(read_report(payload, enc), now, key)
     if origin:
         table.obstacles_at(0.5, ORIGIN)  # fills the geodetic cache, as the second step onwards sees
     return table
@@ -141,7 +142,7 @@ def cases() -> list[Case]:
     def flood() -> None:
         ingest = flood_table.ingest
         for payload, enc, key, now in junk:
-            ingest(payload, enc, key, now)
+            ingest(read_report(payload, enc), now, key)
 
     junk_pb = [j for j in junk if j[1] == PB][:1000]
     junk_table = TrackTable()
@@ -149,7 +150,7 @@ def cases() -> list[Case]:
     def junk_only() -> None:
         ingest = junk_table.ingest
         for payload, enc, key, now in junk_pb:
-            ingest(payload, enc, key, now)
+            ingest(read_report(payload, enc), now, key)
 
     queue = IngestQueue(maxlen=20_000)
     queue_table = _table_with(N_TRACKS, origin=False)

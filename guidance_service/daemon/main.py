@@ -43,7 +43,7 @@ from typing import TYPE_CHECKING, Any, TextIO
 from guidance_service import planners
 from guidance_service.autopilot.modes import MODE_HOLD
 from guidance_service.autopilot.records import MissionPlan, Target
-from guidance_service.links.cli_common import (
+from guidance_service.cli.common import (
     OneLineArgumentParser,
     add_link_flags,
     describe_error,
@@ -57,11 +57,11 @@ from guidance_service.params.schema import ParamError, to_mapping
 if TYPE_CHECKING:
     import zenoh
 
+    from guidance_service.bus.publishers import TelemetryPublisher
+    from guidance_service.bus.subscribers import TrackSubscriber
     from guidance_service.daemon.config import DaemonConfig
     from guidance_service.daemon.loop_state import Event, LoopParams, LoopState, StepOutput
-    from guidance_service.daemon.vessel_link import VesselLink
-    from guidance_service.links.telemetry import TelemetryPublisher
-    from guidance_service.links.track_subscriber import TrackSubscriber
+    from guidance_service.mavlink.vessel_link import VesselLink
     from guidance_service.tracks.table import TrackTable
     from guidance_service.wire.telemetry_pb2 import Health, Status
     from guidance_service.world import Obstacle
@@ -270,8 +270,8 @@ class Daemon:
         z = self.cfg.zenoh
         if not (z.listen or z.connect):
             return
-        from guidance_service.links.telemetry import TelemetryPublisher
-        from guidance_service.links.track_subscriber import TrackSubscriber
+        from guidance_service.bus.publishers import TelemetryPublisher
+        from guidance_service.bus.subscribers import TrackSubscriber
         from guidance_service.tracks.table import TrackTable
 
         self.session = z.open()
@@ -289,7 +289,7 @@ class Daemon:
         )
 
     def _status(self) -> Status:  # runs on a Zenoh thread: reads only attributes replaced atomically
-        from guidance_service.links.telemetry_messages import status_message
+        from guidance_service.wire.telemetry import status_message
 
         return status_message(
             self.cfg.vessel_id,
@@ -340,7 +340,7 @@ class Daemon:
     # ---- the loop ---------------------------------------------------------------------
     def run(self, stop: threading.Event) -> int:
         from guidance_service.daemon import loop
-        from guidance_service.daemon.vessel_link import VesselLink
+        from guidance_service.mavlink.vessel_link import VesselLink
 
         cfg = self.cfg
         self._warm_up()
@@ -560,7 +560,7 @@ class Daemon:
     ) -> None:
         if self.telemetry is None:
             return
-        from guidance_service.links import telemetry_messages as tm
+        from guidance_service.wire import telemetry as tm
 
         cfg = self.cfg
         link = self.vessel
@@ -637,7 +637,7 @@ class Daemon:
             self.log.emit("telemetry_error", level="warning", error=str(exc))
 
     def _health(self, st: LoopState, stamp: float, wall: float) -> Health:
-        from guidance_service.links import telemetry_messages as tm
+        from guidance_service.wire import telemetry as tm
 
         link = self.vessel
         links = {

@@ -1,4 +1,6 @@
-"""Wire messages (``proto/seaguide/v1``): generated protobuf classes and the codec.
+"""Wire messages (``proto/seaguide/v1``) and their mapping to domain types: the generated protobuf
+classes, the codec (:mod:`.codec`), ``Track`` -> ``TrackReport`` (:mod:`.reports`) and the
+telemetry message builders (:mod:`.telemetry`). No Zenoh, no track table.
 
 ``track_pb2`` / ``telemetry_pb2`` are generated and committed; regenerate them with
 ``python -m guidance_service.wire.generate`` after editing a ``.proto`` file.
@@ -16,7 +18,6 @@ from guidance_service.wire.codec import (
     track_from_obstacle,
     track_identity,
 )
-from guidance_service.wire.geo import GeodeticOrigin, geodetic_to_ned, ned_to_geodetic
 from guidance_service.wire.telemetry_pb2 import (
     AutopilotMode,
     DurationStats,
@@ -42,7 +43,6 @@ __all__ = [
     "DurationStats",
     "Encounter",
     "Encounters",
-    "GeodeticOrigin",
     "GuidanceMode",
     "Health",
     "LinkHealth",
@@ -65,8 +65,6 @@ __all__ = [
     "encode_message_json",
     "encode_track",
     "encode_track_json",
-    "geodetic_to_ned",
-    "ned_to_geodetic",
     "obstacle_from_track",
     "track_from_obstacle",
     "track_identity",

@@ -1,18 +1,13 @@
 """Zenoh adapter of the track table: subscribe to ``<prefix>/**`` and queue raw samples.
 
-Threads: Zenoh calls :meth:`TrackSubscriber._on_sample` on one of its own threads. That callback
-does almost nothing - it converts the sample to ``(payload bytes, encoding string, key string,
-receive time)`` and appends it to a bounded :class:`IngestQueue` (a ``collections.deque`` with
-``maxlen``: when full, the *oldest* queued payload is dropped and counted, so a flood never blocks
-Zenoh and never starves fresh reports). Payloads larger than the codec's limit are counted and
-not queued at all (a flood of big payloads cannot exhaust memory). The planning thread calls
-:meth:`IngestQueue.drain` once per step: it hands at most ``max_items`` samples (and optionally at
-most ``time_budget_s`` of CPU) to the :class:`~guidance_service.tracks.table.TrackTable`, so the
-step time stays bounded whatever arrives; the rest waits for the next step. Losses before the
-table (``queue_overflow``, ``too_large``) are forwarded to the table's counters at each drain.
-
-``clock`` (receive time) defaults to ``time.monotonic``; it only feeds link health (age of the
-last sample), never the table's validation, which runs on the ``now_s`` the caller passes.
+The Zenoh callback only appends ``(payload, encoding, key, receive time)`` to a bounded
+:class:`IngestQueue` (full: the oldest is dropped and counted, ``queue_overflow``; larger than
+:data:`~guidance_service.wire.codec.MAX_PAYLOAD_BYTES`: counted, ``too_large``, not queued). The
+planning thread drains at most ``max_items`` samples (and ``time_budget_s`` of CPU) per step
+through :func:`~guidance_service.wire.reports.read_report` into the
+:class:`~guidance_service.tracks.table.TrackTable`; the losses before the table are forwarded to
+its counters at each drain. ``clock`` (receive time, default ``time.monotonic``) feeds link
+health only. Design notes: ``docs/links.md``.
 """
 
 from __future__ import annotations
@@ -23,9 +18,11 @@ from collections import deque
 from collections.abc import Callable
 from typing import Any
 
-from guidance_service.links.keys import DEFAULT_TRACKS_PREFIX, check_prefix
+from guidance_service.identifiers import check_prefix
+from guidance_service.tracks.params import DEFAULT_TRACKS_PREFIX
 from guidance_service.tracks.table import TrackTable
 from guidance_service.wire.codec import MAX_PAYLOAD_BYTES
+from guidance_service.wire.reports import read_report
 
 QueueItem = tuple[bytes, str, str, float]
 
@@ -76,7 +73,8 @@ class IngestQueue:
         time_budget_s: float | None = None,
         clock: Callable[[], float] = time.perf_counter,
     ) -> int:
-        """Ingest up to ``max_items`` queued samples into ``table`` (oldest first) at ``now_s``;
+        """Read (:func:`~guidance_service.wire.reports.read_report`) and ingest up to ``max_items``
+        queued samples into ``table`` (oldest first) at ``now_s``;
         stop early once ``time_budget_s`` of ``clock`` has passed. Returns how many were ingested."""
         with self._lock:
             overflow = self.dropped_overflow - self._forwarded_overflow
@@ -97,7 +95,7 @@ class IngestQueue:
                 payload, encoding, key, _received = popleft()  # deque.popleft is thread-safe
             except IndexError:
                 break
-            ingest(payload, encoding, key, now_s)
+            ingest(read_report(payload, encoding), now_s, key)
             n += 1
             if deadline is not None and (n & 15) == 0 and clock() >= deadline:
                 break

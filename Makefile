@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 
 ## Set up and run the main job: sil-vessel + guidance-service over MAVLink and Zenoh (writes out/demo).
 run: $(STAMP)
-	$(PY) -m guidance_service.demo --out out/demo
+	$(VENV)/bin/sil-demo --out out/demo
 
 ## The in-process path-following demo of the control core (writes out/follow).
 follow: $(STAMP)

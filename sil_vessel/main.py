@@ -238,6 +238,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         signal.signal(signal.SIGTERM, _stop)
         signal.signal(signal.SIGINT, _stop)
         if not args.quiet:
+            _print_listening(endpoints, cfg.zenoh.listen if session is not None else ())
             links = ", ".join(
                 f"{ep.url}" + (f" (rcvbuf {ep.rcvbuf_bytes} B)" if ep.kind == "udp" else "")
                 for ep in endpoints
@@ -272,6 +273,24 @@ def main(argv: Sequence[str] | None = None) -> int:
                 logging.getLogger(__name__).debug("zenoh close failed: %s", exc)
         for ep in endpoints:
             ep.close()
+
+
+def _print_listening(endpoints: Any, zenoh_listen: Any) -> None:
+    """One readiness line per bound MAVLink server socket and Zenoh listen endpoint, with the
+    port it bound (``listening mavlink=udpin:127.0.0.1:PORT``, ``listening zenoh=tcp/...:PORT``)."""
+    from guidance_service.bound_ports import resolve_listen_endpoints
+
+    ports = []
+    for ep in endpoints:
+        sock = ep.conn.listen if ep.kind == "tcpin" else ep.conn.port if ep.kind == "udp" else None
+        if sock is None or (ep.kind == "udp" and not ep.conn.udp_server):
+            continue
+        host, port = sock.getsockname()[:2]
+        ports.append(port)
+        scheme = ep.url.split(":", 1)[0]
+        print(f"{PROG}: listening mavlink={scheme}:{host}:{port}", file=sys.stderr, flush=True)
+    for loc in resolve_listen_endpoints(tuple(zenoh_listen), ports):
+        print(f"{PROG}: listening zenoh={loc}", file=sys.stderr, flush=True)
 
 
 if __name__ == "__main__":

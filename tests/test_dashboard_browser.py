@@ -34,8 +34,9 @@ from guidance_service.links.zenoh_session import open_session
 from guidance_service.models.cse1 import VesselState
 from guidance_service.paths.params import PathParams
 from guidance_service.paths.path import Path as BezierPath
-from guidance_service.sil_run import Proc, free_port, run_sil_scenario
 from guidance_service.sim.scenario import ObstacleSpec
+from sil_vessel.harness.procs import ZENOH_LISTENING, Proc
+from sil_vessel.harness.run import run_sil_scenario
 from sil_vessel.traffic import TrafficModel, TrafficPublisher
 
 zenoh = pytest.importorskip("zenoh")
@@ -58,7 +59,11 @@ WAIT_S = 15.0
 
 
 def _endpoint() -> str:
-    return f"tcp/127.0.0.1:{free_port(socket.SOCK_STREAM)}"
+    """A loopback endpoint for a session opened in this process (a child process is given port 0
+    and reports the port it bound instead)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
 
 
 class _Feeder(threading.Thread):
@@ -296,7 +301,6 @@ def playwright_api():
 def test_browser_shows_the_vessel_moving_and_an_encounter_label(tmp_path, playwright_api):
     """sil-vessel + guidance-service (thesis scenario 2, head-on) + guidance-dashboard on loopback;
     headless Chromium opens the page; the vessel marker moves and the head-on label appears."""
-    dash_ep = _endpoint()
     dash = Proc(
         "guidance-dashboard",
         [
@@ -306,10 +310,13 @@ def test_browser_shows_the_vessel_moving_and_an_encounter_label(tmp_path, playwr
             "--http",
             "127.0.0.1:0",
             "--zenoh-listen",
-            dash_ep,
+            "tcp/127.0.0.1:0",
         ],
         tmp_path / "dashboard.log",
     )
+    z = dash.wait_for(ZENOH_LISTENING, 30.0)
+    assert z is not None, f"dashboard did not report its Zenoh port:\n{dash.text()[-2000:]}"
+    dash_ep = z.group(1)
     seen: dict[str, object] = {}
 
     def browse(ctx: dict) -> None:

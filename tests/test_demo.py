@@ -1,4 +1,4 @@
-"""The README's main command (guidance_service.demo): the dashboard URL first, the dashboard
+"""The README's main command (``sil-demo``, sil_vessel.harness.demo): the dashboard URL first, the dashboard
 wired to both processes and stopped at the end, and the exit status from the run's outcome."""
 
 from __future__ import annotations
@@ -10,8 +10,9 @@ from typing import Any
 
 import pytest
 
-from guidance_service import demo, sil_run
 from guidance_service.sim import report
+from sil_vessel.harness import demo, procs
+from sil_vessel.harness import run as sil_run
 
 
 class FakeDashboard:
@@ -47,7 +48,7 @@ def fakes(monkeypatch, tmp_path):
         calls["run_kwargs"] = kwargs
         return calls.get("result", _result())
 
-    monkeypatch.setattr(sil_run, "start_dashboard", start_dashboard)
+    monkeypatch.setattr(procs, "start_dashboard", start_dashboard)
     monkeypatch.setattr(sil_run, "run_sil_scenario", run_sil_scenario)
     monkeypatch.setattr(report, "write_reports", lambda out, runs, plots: [out / "report.md"])
     monkeypatch.setattr(report, "markdown_report", lambda rows: "| table |")
@@ -101,7 +102,13 @@ def test_an_interrupted_run_exits_130_and_still_stops_the_dashboard(fakes, monke
 
 @pytest.mark.parametrize(
     "argv",
-    [["--speedup", "0"], ["--speedup", "1000"], ["--dashboard-port", "70000"], ["--scenario", "nope.toml"]],
+    [
+        ["--speedup", "0"],
+        ["--speedup", "1000"],
+        ["--dashboard-port", "70000"],
+        ["--scenario", "nope.toml"],
+        ["--scenario", "bundled:thesis/nope.toml"],
+    ],
 )
 def test_bad_arguments_exit_2_without_starting_anything(fakes, argv, capsys):
     assert demo.main([*fakes["out"], *argv]) == 2
@@ -110,7 +117,7 @@ def test_bad_arguments_exit_2_without_starting_anything(fakes, argv, capsys):
 
 
 def test_start_dashboard_serves_the_page_on_loopback_and_stops(tmp_path):
-    d = sil_run.start_dashboard(tmp_path / "dashboard.log", http_port=0)
+    d = procs.start_dashboard(tmp_path / "dashboard.log", http_port=0)
     try:
         assert d.url.startswith("http://127.0.0.1:") and d.zenoh_endpoint.startswith("tcp/127.0.0.1:")
         opener = urllib.request.build_opener(urllib.request.ProxyHandler({}))  # loopback, never a proxy

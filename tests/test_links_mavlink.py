@@ -22,8 +22,6 @@ from guidance_service.links.mavlink import NET_SCHEMES, check_connection_string,
 from guidance_service.params.schema import ParamError
 
 ROOT = Path(__file__).resolve().parents[1]
-#: the SIL process harness: starts sil-vessel as a process (by module name), never imports it
-HARNESS = {"guidance_service/sil_run.py", "guidance_service/demo.py"}
 
 
 def _imported_modules(path: Path) -> set[str]:
@@ -41,8 +39,6 @@ def test_the_product_never_imports_the_simulator():
     offenders = []
     for path in sorted((ROOT / "guidance_service").rglob("*.py")):
         rel = path.relative_to(ROOT).as_posix()
-        if rel in HARNESS:
-            continue
         bad = sorted(m for m in _imported_modules(path) if m == "sil_vessel" or m.startswith("sil_vessel."))
         if bad:
             offenders.append(f"{rel}: {', '.join(bad)}")

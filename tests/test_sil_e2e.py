@@ -1,6 +1,6 @@
 """SIL end to end: ``sil-vessel`` and ``guidance-service`` as separate processes on loopback.
 
-Every test starts what it needs on free ports (:mod:`guidance_service.sil_run`): the daemon (a
+Every test starts what it needs on loopback ports (:mod:`sil_vessel.harness.run`): the daemon (a
 Zenoh peer listening on loopback, or a client of a hub when the test is about the router), the
 vessel with a thesis scenario whose traffic it publishes on Zenoh, a ground-station recorder on
 the vessel's second MAVLink port. Outcomes are judged from the recorded trajectory (simulated
@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import math
 import os
-import socket
 import sys
 import time
 import warnings
@@ -36,8 +35,10 @@ from pathlib import Path
 
 import pytest
 
-from guidance_service.sil_run import Proc, Recorder, SilRun, executable, free_port, run_sil_scenario
 from guidance_service.sim.scenario import load_scenario
+from sil_vessel.harness.procs import Proc, executable
+from sil_vessel.harness.recorder import Recorder
+from sil_vessel.harness.run import SilRun, run_sil_scenario
 
 pytestmark = [pytest.mark.sil]
 
@@ -319,23 +320,24 @@ def test_a_flood_of_malformed_tracks_neither_slows_nor_kills_the_daemon(tmp_path
 
 @pytest.fixture
 def hub_endpoint(tmp_path) -> Iterator[tuple[str, list[Proc], object]]:
-    port = free_port(socket.SOCK_STREAM)
-    endpoint = f"tcp/127.0.0.1:{port}"
     procs: list[Proc] = []
+    bound = {"endpoint": "tcp/127.0.0.1:0"}  # the first hub binds any port; a restart binds the same
 
     def start() -> Proc:
         p = Proc(
             "hub",
-            [sys.executable, "-m", "guidance_service.links.hub", "--listen", endpoint],
+            [sys.executable, "-m", "sil_vessel.harness.hub", "--listen", bound["endpoint"]],
             tmp_path / f"hub{len(procs)}.log",
         )
         procs.append(p)
-        assert p.wait_for("READY", 20), p.text()
+        m = p.wait_for(r"READY (tcp/127\.0\.0\.1:[1-9]\d*)", 20)
+        assert m, p.text()
+        bound["endpoint"] = m.group(1)
         return p
 
     start()
     try:
-        yield endpoint, procs, start
+        yield bound["endpoint"], procs, start
     finally:
         for p in procs:
             p.stop()

@@ -1,4 +1,7 @@
-"""``guidance-sim run SCENARIO.toml... --method nf|sf|nf-original|sf-original|all [--out DIR]``.
+"""``guidance-sim run [SCENARIO.toml...] [--set NAME]... --method nf|sf|...|all [--out DIR]``.
+
+A scenario is a file path or a bundled name ``bundled:SET/NAME.toml``; ``--set thesis`` adds every
+bundled scenario of a set (:mod:`guidance_service.sim.bundled`).
 
 Runs each scenario in process with each method (planner -> Bézier QP -> controller ->
 allocator -> plant, obstacles moving) and writes ``report.json``, ``report.md`` and
@@ -22,7 +25,17 @@ ALL = "all"
 
 
 def add_run(p: argparse.ArgumentParser) -> None:
-    p.add_argument("scenarios", nargs="+", metavar="SCENARIO.toml", help="scenario files")
+    p.add_argument(
+        "scenarios", nargs="*", metavar="SCENARIO.toml", help="scenario files or bundled:SET/NAME.toml names"
+    )
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="NAME",
+        dest="sets",
+        help="add every bundled scenario of the set NAME (thesis, challenge, ...); repeatable",
+    )
     p.add_argument(
         "--method",
         default=ALL,
@@ -36,13 +49,22 @@ def add_run(p: argparse.ArgumentParser) -> None:
 
 def cmd_run(args: argparse.Namespace) -> int:
     from guidance_service.params import ParamError
+    from guidance_service.sim import bundled
     from guidance_service.sim.report import run_summary, write_reports
     from guidance_service.sim.scenario import load_scenario
     from guidance_service.sim.scenario_run import run_scenario
 
     parser: argparse.ArgumentParser = args._parser
+    files = list(args.scenarios)
+    for name in args.sets:
+        try:
+            files += bundled.set_members(name)
+        except ValueError as exc:
+            parser.error(f"argument --set: {exc}")
+    if not files:
+        parser.error("give scenario files or --set NAME")
     try:
-        scenarios = [load_scenario(f) for f in args.scenarios]
+        scenarios = [load_scenario(f) for f in files]
     except ParamError as exc:
         parser.error(f"scenario: {exc}")
     methods = ("nf", "sf", "nf-original", "sf-original") if args.method == ALL else (args.method,)

@@ -322,6 +322,10 @@ class Daemon:
             self.link.close()
             return 1
         link = self.link
+        from guidance_service.bound_ports import resolve_listen_endpoints
+
+        for loc in resolve_listen_endpoints(cfg.zenoh.listen if self.session is not None else ()):
+            print(f"{PROG}: listening zenoh={loc}", file=sys.stderr, flush=True)  # the port it bound
         self.log.emit(
             "start",
             version=VERSION,

@@ -818,6 +818,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"zenoh {args.zenoh_mode}, listen {args.zenoh_listen or '[]'}, connect {args.zenoh_connect or '[]'}"
     )
     try:
+        from guidance_service.bound_ports import resolve_listen_endpoints
+
+        http_ports = [] if server.httpd is None else [server.address[1]]
+        for loc in resolve_listen_endpoints(args.zenoh_listen or (), http_ports):
+            print(f"{PROG}: listening zenoh={loc}", flush=True)  # the port it bound
         server.attach(session)
         if args.snapshot:
             print(f"{PROG}: listening for {args.snapshot_after:g} s ({zenoh_text})", flush=True)

@@ -162,5 +162,14 @@ def scenario_from_mapping(data: Mapping[str, Any], source: str = "") -> Scenario
 
 
 def load_scenario(path: str | Path) -> Scenario:
-    """Read and validate a scenario TOML file."""
+    """Read and validate a scenario TOML file, or a bundled one named ``bundled:SET/NAME.toml``
+    (:mod:`guidance_service.sim.bundled`; its source is that name)."""
+    from guidance_service.sim import bundled
+
+    if bundled.is_bundled(path):
+        try:
+            file = bundled.bundled_path(str(path))
+        except ValueError as exc:
+            raise ParamError(str(path), str(exc)) from None
+        return scenario_from_mapping(read_toml(file), str(path))
     return scenario_from_mapping(read_toml(path), str(path))

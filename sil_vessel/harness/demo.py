@@ -2,7 +2,7 @@
 
 ::
 
-    python -m guidance_service.demo [--scenario FILE] [--method nf|sf] [--mode position|thrust]
+    sil-demo [--scenario FILE|bundled:SET/FILE.toml] [--method nf|sf] [--mode position|thrust]
                                     [--speedup N] [--out DIR] [--no-dashboard] [--dashboard-port PORT]
 
 Starts ``guidance-dashboard`` on loopback (port 8080 when free, else a free one; it listens for
@@ -10,7 +10,7 @@ Zenoh on a free loopback port) and prints ``watch live: http://127.0.0.1:PORT/``
 then ``guidance-service`` (a Zenoh peer listening on a free loopback port: no router, no
 multicast) and ``sil-vessel`` with the scenario (default: thesis scenario 2, head-on) whose
 traffic it publishes on Zenoh, with MAVLink 2 between them
-(:func:`guidance_service.sil_run.run_sil_scenario`). Both also connect to the dashboard, so its
+(:func:`sil_vessel.harness.run.run_sil_scenario`). Both also connect to the dashboard, so its
 page shows the daemon's state, plan and encounters and the traffic. ``--no-dashboard`` skips it.
 
 Speed: ``--speedup`` defaults to 5x: the scenario's ~107 s of simulated time take ~22 s of wall
@@ -36,20 +36,22 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-ROOT = Path(__file__).resolve().parents[1]
-DEFAULT_SCENARIO = ROOT / "scenarios" / "thesis" / "02_head_on.toml"
+#: the default scenario, shipped with the package (:mod:`guidance_service.sim.bundled`)
+DEFAULT_SCENARIO = "bundled:thesis/02_head_on.toml"
 #: default speedup: a watchable run (module docstring)
 DEFAULT_SPEEDUP = 5.0
-PROG = "demo"
+PROG = "sil-demo"
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The demo's argument parser (errors: one line, exit status 2)."""
     from guidance_service.links.cli_common import OneLineArgumentParser
 
-    p = OneLineArgumentParser(prog="python -m guidance_service.demo", description=__doc__.split("\n")[0])
+    p = OneLineArgumentParser(prog="sil-demo", description=__doc__.split("\n")[0])
     p.add_argument(
-        "--scenario", default=str(DEFAULT_SCENARIO), help="scenario TOML (default: thesis scenario 2)"
+        "--scenario",
+        default=DEFAULT_SCENARIO,
+        help=f"scenario TOML or bundled:SET/NAME.toml (default {DEFAULT_SCENARIO}: thesis scenario 2)",
     )
     p.add_argument("--method", choices=("nf", "sf"), default="sf", help="waypoint planner (default sf)")
     p.add_argument("--mode", choices=("position", "thrust"), default="position", help="setpoint mode")
@@ -80,10 +82,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         return fail(PROG, "--speedup must be in [0.1, 100]")
     if args.dashboard_port is not None and not 0 <= args.dashboard_port <= 65535:
         return fail(PROG, "--dashboard-port must be in [0, 65535]")
-    scenario = Path(args.scenario)
+    from guidance_service.sim import bundled
+
+    if bundled.is_bundled(args.scenario):
+        try:
+            scenario = bundled.bundled_path(args.scenario)
+        except ValueError as exc:
+            return fail(PROG, str(exc))
+    else:
+        scenario = Path(args.scenario)
     if not scenario.exists():
         return fail(PROG, f"scenario {scenario} not found")
-    from guidance_service.sil_run import start_dashboard
+    from sil_vessel.harness.procs import start_dashboard
 
     out = Path(args.out)
     logs = out / "logs"
@@ -116,8 +126,8 @@ def _raise_interrupt(signum: int, frame: Any) -> None:
 
 
 def _run(args: argparse.Namespace, scenario: Path, out: Path, dashboard: Any) -> int:
-    from guidance_service.sil_run import run_sil_scenario
     from guidance_service.sim.report import markdown_report, run_summary, write_reports
+    from sil_vessel.harness.run import run_sil_scenario
 
     links = "  guidance-service (Zenoh peer, loopback) <- MAVLink 2 -> sil-vessel (CSE1 + traffic on Zenoh)"
     extra: dict[str, Any] = {}

@@ -4,9 +4,10 @@
 binding embeds the whole Zenoh runtime, and ``zenoh.open`` accepts ``mode: "router"``. This
 module opens such a session and keeps it up until SIGTERM or SIGINT::
 
-    python -m guidance_service.links.hub --listen tcp/127.0.0.1:7447 [--mode router|peer]
+    python -m sil_vessel.harness.hub --listen tcp/127.0.0.1:7447 [--mode router|peer]
 
-It prints one line ``READY <endpoint> ...`` on stdout (flushed) once the session is open, and
+It prints one line ``READY <endpoint> ...`` on stdout (flushed) once the session is open (an
+endpoint given with port 0 as the port it bound, :mod:`guidance_service.bound_ports`), and
 exits 0 after a signal; 1 when the session cannot be opened (e.g. the port is in use); 2 for bad
 arguments. The configuration follows :func:`guidance_service.links.zenoh_session.zenoh_config`:
 multicast and gossip scouting off, admin space off, loopback listen endpoints unless
@@ -28,6 +29,7 @@ import threading
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
+from guidance_service.bound_ports import resolve_listen_endpoints
 from guidance_service.links.zenoh_session import check_endpoints
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -70,7 +72,7 @@ def hub_config(
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the hub until SIGTERM/SIGINT (see the module docstring); returns the exit code."""
-    parser = argparse.ArgumentParser(prog="python -m guidance_service.links.hub", description=__doc__)
+    parser = argparse.ArgumentParser(prog="python -m sil_vessel.harness.hub", description=__doc__)
     parser.add_argument("--listen", action="append", required=True, help="endpoint, repeatable")
     parser.add_argument("--mode", choices=HUB_MODES, default="router")
     parser.add_argument("--allow-non-loopback", action="store_true")
@@ -95,7 +97,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"hub: cannot open zenoh {args.mode} on {args.listen}: {exc}", file=sys.stderr)
         return 1
     try:
-        print("READY " + " ".join(args.listen), flush=True)
+        print("READY " + " ".join(resolve_listen_endpoints(args.listen)), flush=True)
         while not stop.wait(0.5):
             pass
     finally:

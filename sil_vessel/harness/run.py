@@ -1,10 +1,11 @@
 """Software-in-the-loop runs: ``sil-vessel`` and ``guidance-service`` as separate processes.
 
-One run (:func:`run_sil_scenario`) on free loopback ports, router-less:
+One run (:func:`run_sil_scenario`) on loopback, router-less:
 
-* ``guidance-service`` starts first, as a Zenoh **peer listening** on ``tcp/127.0.0.1:<z>``
-  (multicast and gossip scouting off), MAVLink ``udpout`` to the vessel, the scenario's target
-  as its mission, ``mission.exit_when_complete``, a JSON run summary;
+* ``guidance-service`` starts first, as a Zenoh **peer listening** on ``tcp/127.0.0.1:0``
+  (multicast and gossip scouting off; it prints ``listening zenoh=tcp/127.0.0.1:<z>``, the
+  port it bound), MAVLink ``udpout`` to the vessel, the scenario's target as its mission,
+  ``mission.exit_when_complete``, a JSON run summary;
 * when the daemon reports ``event=start``, ``sil-vessel`` starts with the scenario (its
   obstacles are the traffic, published on Zenoh by connecting as a peer to the daemon), two
   MAVLink ``udpin`` endpoints (the daemon's and a monitor's) and the speedup. Starting the vessel
@@ -16,8 +17,9 @@ One run (:func:`run_sil_scenario`) on free loopback ports, router-less:
 * the run ends when the daemon exits (target reached) or at the time limit; then the vessel is
   stopped with SIGTERM.
 
-:func:`start_dashboard` starts a ``guidance-dashboard`` that listens for Zenoh on another free
-loopback port; a run whose daemon and vessel also connect to it is watched live on its page.
+:func:`~sil_vessel.harness.procs.start_dashboard` starts a ``guidance-dashboard`` that listens
+for Zenoh on another loopback port; a run whose daemon and vessel also connect to it is watched
+live on its page.
 
 The outcome is judged from the **recorded trajectory** only, like the in-process runner: reached
 (the daemon reported arrival and the last recorded position is within the arrival radius of the
@@ -38,11 +40,6 @@ import json
 import math
 import os
 import re
-import signal
-import socket
-import subprocess
-import sys
-import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -52,354 +49,20 @@ from typing import Any
 import numpy as np
 
 from guidance_service.encounters.verdict import ObstacleTrack, OwnTrack, VerdictParams, colregs_verdict
-from guidance_service.frames import ned_to_body, wrap_pi
 from guidance_service.guidance.stepwise import GuidanceState
-from guidance_service.models.cse1 import VesselState
 from guidance_service.params.schema import to_mapping
 from guidance_service.paths.bezier import BezierCurve
 from guidance_service.paths.path import Path as BezierPath
 from guidance_service.sim.closed_loop import StepRecord
 from guidance_service.sim.scenario import Scenario, load_scenario
 from guidance_service.sim.scenario_run import ScenarioRun, guidance_params_for
+from sil_vessel.harness.procs import START_TIMEOUT_S, ZENOH_LISTENING, Proc, executable, free_port
+from sil_vessel.harness.recorder import Recorder, Sample
 
 os.environ.setdefault("MAVLINK20", "1")
 
-#: seconds of wall time allowed for a process to start (imports, sockets)
-START_TIMEOUT_S = 30.0
-#: the monitor's telemetry rate (simulated Hz)
-RECORD_HZ = 10.0
 #: allowance for motion between the arrival and the last recorded sample (m)
 REACHED_MARGIN_M = 0.15
-#: the dashboard's HTTP port when it is free (its own default)
-DASHBOARD_PORT = 8080
-
-
-def free_port(kind: int = socket.SOCK_DGRAM) -> int:
-    """A free loopback port (UDP by default) chosen by the kernel."""
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-def tcp_port_is_free(port: int, host: str = "127.0.0.1") -> bool:
-    """Whether a TCP server could listen on ``host:port`` now (nobody listens there).
-
-    The probe binds with SO_REUSEADDR, as HTTP servers do, so the TIME_WAIT connections of a
-    server that stopped a moment ago on that port do not count.
-    """
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        try:
-            s.bind((host, port))
-        except OSError:
-            return False
-    return True
-
-
-#: console script -> module, for environments without the scripts installed
-MODULES = {
-    "sil-vessel": "sil_vessel.main",
-    "guidance-service": "guidance_service.daemon.main",
-    "guidance-dashboard": "guidance_service.dashboard.server",
-}
-
-
-def executable(name: str) -> list[str]:
-    """The console script ``name`` of this environment, or ``python -m`` of its module."""
-    candidate = Path(sys.executable).parent / name
-    if candidate.exists():
-        return [str(candidate)]
-    return [sys.executable, "-m", MODULES[name]]
-
-
-# --------------------------------------------------------------------------- processes
-
-
-class Proc:
-    """A child process whose stderr goes to a file; :meth:`wait_for` greps that file."""
-
-    def __init__(self, name: str, argv: Sequence[str], log_path: Path, cwd: Path | None = None) -> None:
-        self.name = name
-        self.argv = list(argv)
-        self.log_path = log_path
-        self._log = open(log_path, "wb")  # noqa: SIM115 - closed in stop()
-        self.popen = subprocess.Popen(
-            self.argv, stdout=self._log, stderr=subprocess.STDOUT, cwd=cwd, start_new_session=True
-        )
-        self.rss_mb: float | None = None
-
-    @property
-    def pid(self) -> int:
-        return self.popen.pid
-
-    def text(self) -> str:
-        try:
-            return self.log_path.read_text(encoding="utf-8", errors="replace")
-        except OSError:
-            return ""
-
-    def wait_for(self, pattern: str, timeout_s: float) -> re.Match[str] | None:
-        """The first match of ``pattern`` in the log, waiting up to ``timeout_s``; None if the
-        process exits or the time runs out first."""
-        rx = re.compile(pattern)
-        t_end = time.monotonic() + timeout_s
-        while time.monotonic() < t_end:
-            m = rx.search(self.text())
-            if m is not None:
-                return m
-            if self.popen.poll() is not None:
-                return rx.search(self.text())
-            time.sleep(0.02)
-        return None
-
-    def peak_rss_mb(self) -> float | None:
-        """The process's peak resident set size (``VmHWM`` of /proc), while it runs."""
-        try:
-            for line in Path(f"/proc/{self.popen.pid}/status").read_text().splitlines():
-                if line.startswith("VmHWM:"):
-                    return int(line.split()[1]) / 1024.0
-        except (OSError, ValueError, IndexError):
-            return None
-        return None
-
-    def signal(self, sig: int) -> None:
-        with contextlib.suppress(ProcessLookupError):
-            os.kill(self.popen.pid, sig)
-
-    def stop(self, timeout_s: float = 5.0) -> int | None:
-        """SIGTERM, then SIGKILL after ``timeout_s``; returns the exit status (the peak RSS seen
-        last is kept in :attr:`rss_mb`)."""
-        if self.popen.poll() is None:
-            self.rss_mb = self.peak_rss_mb()
-            self.signal(signal.SIGTERM)
-            try:
-                self.popen.wait(timeout_s)
-            except subprocess.TimeoutExpired:
-                self.signal(signal.SIGKILL)
-                self.popen.wait(5.0)
-        with contextlib.suppress(OSError):
-            self._log.close()
-        return self.popen.returncode
-
-
-# --------------------------------------------------------------------------- dashboard
-
-
-@dataclass(slots=True)
-class Dashboard:
-    """A running ``guidance-dashboard`` (:func:`start_dashboard`): its process, page and Zenoh endpoint."""
-
-    proc: Proc
-    url: str
-    zenoh_endpoint: str
-
-    def stop(self) -> int | None:
-        """SIGTERM (SIGKILL after 5 s) to this process only; its exit status."""
-        return self.proc.stop()
-
-
-def start_dashboard(
-    log_path: Path, http_port: int | None = None, timeout_s: float = START_TIMEOUT_S
-) -> Dashboard:
-    """Start ``guidance-dashboard`` on loopback, listening for Zenoh on a free port.
-
-    The page is served on ``127.0.0.1:http_port``; ``None`` picks :data:`DASHBOARD_PORT` if it is
-    free, else any free port (0 asks the dashboard to pick one). Pass
-    ``daemon_overrides={"zenoh.connect": [d.zenoh_endpoint]}`` and ``sil_extra_args=
-    ("--zenoh-connect", d.zenoh_endpoint)`` to :func:`run_sil_scenario`: the dashboard is then a
-    direct neighbour of both processes and sees the daemon's telemetry and the vessel's tracks.
-    ``RuntimeError`` (with the end of its log) when it does not report ``serving`` in time; the
-    process is stopped then.
-    """
-    ports = [http_port] if http_port is not None else [DASHBOARD_PORT, 0]
-    if http_port is None and not tcp_port_is_free(DASHBOARD_PORT):
-        ports = [0]
-    text = ""
-    for port in ports:  # 8080 may be taken between the probe and the dashboard's bind: then any port
-        endpoint = f"tcp/127.0.0.1:{free_port(socket.SOCK_STREAM)}"
-        argv = [*executable("guidance-dashboard"), "--zenoh-listen", endpoint, "--http", f"127.0.0.1:{port}"]
-        proc = Proc("guidance-dashboard", argv, log_path)
-        try:
-            m = proc.wait_for(r"serving (http://\S+/)", timeout_s)
-        except BaseException:  # interrupted while it starts: stop it too
-            proc.stop()
-            raise
-        if m is not None:
-            return Dashboard(proc, m.group(1), endpoint)
-        proc.stop()
-        text = " ".join(proc.text().split())
-    raise RuntimeError(f"guidance-dashboard did not start: {text[-500:]}")
-
-
-# --------------------------------------------------------------------------- recorder
-
-
-@dataclass(slots=True)
-class Sample:
-    """One recorded pose: simulated time and the state (BODY velocities from NED ones)."""
-
-    t_s: float
-    state: VesselState
-
-
-class Recorder(threading.Thread):
-    """A ground-station link to the vessel's monitor endpoint, recording in a thread.
-
-    Requests LOCAL_POSITION_NED, ATTITUDE and HEARTBEAT at ``rate_hz`` (simulated) on its own
-    link. Thread-safe accessors: :meth:`samples`, :attr:`heartbeats` (``(t_sim, custom_mode,
-    armed, system_status)`` at the time of the latest pose), :attr:`texts`.
-    """
-
-    def __init__(
-        self, url: str, rate_hz: float = RECORD_HZ, system_id: int = 255, component_id: int = 190
-    ) -> None:
-        super().__init__(daemon=True, name="sil-recorder")
-        from pymavlink import mavutil
-
-        self.conn = mavutil.mavlink_connection(
-            url, source_system=system_id, source_component=component_id, dialect="ardupilotmega"
-        )
-        self.rate_hz = rate_hz
-        self._halt = threading.Event()
-        self._lock = threading.Lock()
-        self._local: dict[int, tuple[float, float, float, float]] = {}
-        self._att: dict[int, tuple[float, float]] = {}
-        self.heartbeats: list[tuple[float, int, bool, int]] = []
-        self.texts: list[tuple[float, str]] = []
-        self.mission_current: tuple[int, int] | None = None
-        self.last_time_s = 0.0
-        self.last_wall = 0.0
-        self.messages = 0
-        self._inbox: list[Any] = []
-        self._want_inbox = False
-        self.error = ""
-
-    # ---- thread -------------------------------------------------------------------------
-    def run(self) -> None:
-        mav = self.conn.mav
-        next_hb = 0.0
-        next_req = 0.0
-        requests = 0
-        try:
-            while not self._halt.is_set():
-                w = time.monotonic()
-                if w >= next_hb:
-                    mav.heartbeat_send(6, 8, 0, 0, 4)  # GCS, invalid autopilot, active
-                    next_hb = w + 0.25
-                if w >= next_req and requests < 20:
-                    for msg_id in (30, 32, 0):  # ATTITUDE, LOCAL_POSITION_NED, HEARTBEAT
-                        mav.command_long_send(1, 1, 511, 0, msg_id, 1e6 / self.rate_hz, 0, 0, 0, 0, 0)
-                    requests += 1
-                    next_req = w + (1.0 if self.messages == 0 else 5.0)
-                m = self.conn.recv_match(blocking=True, timeout=0.02)
-                while m is not None:
-                    self._on(m, time.monotonic())
-                    m = self.conn.recv_match(blocking=False)
-        except Exception as exc:  # never kill the test process from a thread
-            self.error = f"{type(exc).__name__}: {exc}"
-
-    def _on(self, m: Any, wall: float) -> None:
-        t = m.get_type()
-        if m.get_srcSystem() != 1:
-            return
-        self.messages += 1
-        with self._lock:
-            if self._want_inbox and (t.startswith("MISSION") or t == "COMMAND_ACK"):
-                self._inbox.append(m)
-            if t == "LOCAL_POSITION_NED":
-                ts = m.time_boot_ms / 1000.0
-                self._local[m.time_boot_ms] = (m.x, m.y, m.vx, m.vy)
-                self.last_time_s, self.last_wall = ts, wall
-            elif t == "ATTITUDE":
-                self._att[m.time_boot_ms] = (m.yaw, m.yawspeed)
-            elif t == "HEARTBEAT":
-                self.heartbeats.append(
-                    (self.last_time_s, int(m.custom_mode), bool(m.base_mode & 128), int(m.system_status))
-                )
-            elif t == "STATUSTEXT":
-                self.texts.append((self.last_time_s, str(m.text)))
-            elif t == "MISSION_CURRENT":
-                self.mission_current = (int(m.seq), int(getattr(m, "total", 0)))
-
-    def stop(self) -> None:
-        self._halt.set()
-        if self.is_alive():
-            self.join(2.0)
-        with contextlib.suppress(OSError):
-            self.conn.close()
-
-    # ---- data ---------------------------------------------------------------------------
-    def samples(self) -> list[Sample]:
-        """Poses at the times where both LOCAL_POSITION_NED and ATTITUDE were recorded (ATTITUDE
-        up to 0.1 s older is extrapolated with its yaw rate), in time order."""
-        with self._lock:
-            local = dict(self._local)
-            att = dict(self._att)
-        att_times = sorted(att)
-        out: list[Sample] = []
-        j = 0
-        for tb in sorted(local):
-            while j + 1 < len(att_times) and att_times[j + 1] <= tb:
-                j += 1
-            if not att_times or att_times[j] > tb or tb - att_times[j] > 100:
-                continue
-            yaw, r = att[att_times[j]]
-            heading = wrap_pi(yaw + r * (tb - att_times[j]) / 1000.0)
-            x, y, vx, vy = local[tb]
-            u, v = ned_to_body(vx, vy, heading)
-            out.append(Sample(tb / 1000.0, VesselState(x, y, heading, u, v, r)))
-        return out
-
-    # ---- ground-station actions -----------------------------------------------------------
-    def upload_mission(
-        self,
-        points_ned: Sequence[tuple[float, float]],
-        timeout_s: float = 10.0,
-        origin: tuple[float, float, float] | None = None,
-    ) -> bool:
-        """Upload NAV_WAYPOINTs as a ground station does (item 0: a home placeholder); True when
-        the vessel acknowledged it. Without ``origin`` the items are MAV_FRAME_LOCAL_NED; with
-        the geodetic ``origin`` (lat, lon, alt) of the vessel's local frame they are
-        MAV_FRAME_GLOBAL_RELATIVE_ALT_INT at the points' latitude/longitude (what QGroundControl
-        and Mission Planner upload)."""
-        if origin is not None:
-            from guidance_service.wire.geo import GeodeticOrigin, ned_to_geodetic
-
-            o = GeodeticOrigin(*origin)
-            points = [ned_to_geodetic(o, n, e) for n, e in points_ned]
-        else:
-            points = list(points_ned)
-        items = [(0.0, 0.0), *points]
-        mav = self.conn.mav
-        with self._lock:
-            self._inbox.clear()
-            self._want_inbox = True
-        try:
-            mav.mission_count_send(1, 1, len(items), 0)
-            t_end = time.monotonic() + timeout_s
-            while time.monotonic() < t_end:
-                with self._lock:
-                    box, self._inbox = self._inbox, []
-                for m in box:
-                    t = m.get_type()
-                    if t in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
-                        seq = int(m.seq)
-                        a, b = items[seq]
-                        if seq == 0:
-                            frame, x, y = 0, round(63.44 * 1e7), round(10.40 * 1e7)
-                        elif origin is not None:
-                            frame, x, y = 6, round(a * 1e7), round(b * 1e7)
-                        else:
-                            frame, x, y = 1, round(a * 1e4), round(b * 1e4)
-                        mav.mission_item_int_send(1, 1, seq, frame, 16, 0, 1, 0, 0, 0, 0, x, y, 0.0, 0)
-                    elif t == "MISSION_ACK":
-                        return int(m.type) == 0
-                time.sleep(0.005)
-            return False
-        finally:
-            with self._lock:
-                self._want_inbox = False
-
 
 # --------------------------------------------------------------------------- configuration
 
@@ -602,32 +265,29 @@ def run_sil_scenario(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     tag = f"{scenario.name}__{method}__{mode}"
-    p_daemon, p_monitor, p_zenoh = free_port(), free_port(), free_port(socket.SOCK_STREAM)
+    p_daemon, p_monitor = free_port(), free_port()  # MAVLink URLs cannot ask for port 0
     while p_monitor == p_daemon:
         p_monitor = free_port()
     summary_file = out / f"{tag}.summary.json"
     with contextlib.suppress(FileNotFoundError):
         summary_file.unlink()
-    cfg = daemon_config(
-        scenario, method, mode,
-        mavlink_url=f"udpout:127.0.0.1:{p_daemon}", zenoh_listen=f"tcp/127.0.0.1:{p_zenoh}",
-        summary_file=summary_file, router=router, overrides=daemon_overrides,
-    )  # fmt: skip
+
+    def config_text(zenoh_listen: str) -> tuple[Any, str]:
+        c = daemon_config(
+            scenario, method, mode,
+            mavlink_url=f"udpout:127.0.0.1:{p_daemon}", zenoh_listen=zenoh_listen,
+            summary_file=summary_file, router=router, overrides=daemon_overrides,
+        )  # fmt: skip
+        return c, to_toml(c)
+
+    cfg, text = config_text("tcp/127.0.0.1:0")
     cfg_file = out / f"{tag}.daemon.toml"
-    cfg_file.write_text(to_toml(cfg), encoding="utf-8")
-    sil_args = [
-        *executable("sil-vessel"),
-        "--mavlink", f"udpin:127.0.0.1:{p_daemon}", "--mavlink", f"udpin:127.0.0.1:{p_monitor}",
-        "--scenario", str(scenario_path), "--speedup", f"{speedup:g}",
-        "--zenoh-connect", router or f"tcp/127.0.0.1:{p_zenoh}",
-        "--duration", f"{scenario.duration_s * 1.5 + 30.0:g}", *sil_extra_args,
-    ]  # fmt: skip
+    cfg_file.write_text(text, encoding="utf-8")
     if router:
         sil_config = '[zenoh]\nmode = "client"\n' + sil_config
+    sil_cfg = out / f"{tag}.sil.toml"
     if sil_config:
-        sil_cfg = out / f"{tag}.sil.toml"
         sil_cfg.write_text(sil_config, encoding="utf-8")
-        sil_args += ["--config", str(sil_cfg)]
     limit = time_limit_s if time_limit_s is not None else (scenario.duration_s * 1.5 + 30.0) / speedup + 20.0
     t0 = time.monotonic()
     daemon = Proc(
@@ -643,11 +303,31 @@ def run_sil_scenario(
     try:
         if daemon.wait_for(r"event=start ", START_TIMEOUT_S) is None:
             raise RuntimeError(f"guidance-service did not start:\n{daemon.text()[-2000:]}")
+        p_zenoh = 0
+        if not router:
+            m = daemon.wait_for(ZENOH_LISTENING, 1.0)
+            if m is None:
+                raise RuntimeError(f"guidance-service reported no Zenoh port:\n{daemon.text()[-2000:]}")
+            p_zenoh = int(m.group(1).rsplit(":", 1)[1])
+            # a restarted daemon (the tests' ``during``) listens on the port the vessel connects to
+            cfg_file.write_text(config_text(m.group(1))[1], encoding="utf-8")
+        sil_args = [
+            *executable("sil-vessel"),
+            "--mavlink", f"udpin:127.0.0.1:{p_daemon}", "--mavlink", f"udpin:127.0.0.1:{p_monitor}",
+            "--scenario", str(scenario_path), "--speedup", f"{speedup:g}",
+            "--zenoh-connect", router or f"tcp/127.0.0.1:{p_zenoh}",
+            "--duration", f"{scenario.duration_s * 1.5 + 30.0:g}", *sil_extra_args,
+        ]  # fmt: skip
+        if sil_config:
+            sil_args += ["--config", str(sil_cfg)]
         sil = Proc("sil-vessel", sil_args, out / f"{tag}.sil.log")
         recorder = Recorder(f"udpout:127.0.0.1:{p_monitor}")
         recorder.start()
         if sil.wait_for(r"ready:", START_TIMEOUT_S) is None:
             raise RuntimeError(f"sil-vessel did not start:\n{sil.text()[-2000:]}")
+        bound = {int(p) for p in re.findall(r"listening mavlink=udpin:127\.0\.0\.1:(\d+)", sil.text())}
+        if not {p_daemon, p_monitor} <= bound:
+            raise RuntimeError(f"sil-vessel did not bind {p_daemon} and {p_monitor}:\n{sil.text()[-2000:]}")
         ctx = {
             "daemon": daemon, "sil": sil, "recorder": recorder, "cfg_file": cfg_file, "sil_args": sil_args,
             "ports": {"daemon": p_daemon, "monitor": p_monitor, "zenoh": p_zenoh}, "out": out, "tag": tag,

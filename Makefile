@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: run follow test browser bench lint clean
+.PHONY: run follow test test-fast browser bench lint clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -32,6 +32,11 @@ browser:
 test: $(STAMP) browser
 	$(VENV)/bin/ruff check .
 	$(PY) -m pytest -n 2 -q
+
+## The unit and integration tiers only (tests/conftest.py, docs/testing.md): the development loop.
+test-fast: $(STAMP)
+	$(VENV)/bin/ruff check .
+	$(PY) -m pytest -n 2 -q -m "unit or integration"
 
 ## Benchmarks: prints a table of medians.
 bench: $(STAMP)

@@ -6,12 +6,21 @@ per-example deadline (a loaded 2-core CI machine must not turn slowness into fai
 The planner kernels are compiled (or loaded from numba's on-disk cache) once at start-up, so a
 daemon that a test starts as a subprocess loads them instead of compiling them while the test
 waits for it.
+
+Test tiers (docs/testing.md): :data:`TIERS` puts every test module in exactly one tier, marked
+``unit`` (pure functions, no sockets or processes), ``integration`` (real loopback sockets, child
+processes, whole in-process runs: seconds) or ``sil`` (the SIL processes, the browser, the wheel:
+minutes). A test marked ``@pytest.mark.sil`` in a faster module is in the sil tier only.
+``make test-fast`` runs ``-m "unit or integration"``; a module missing from the table fails
+collection (tests/test_tiers.py checks the table against the files).
 """
 
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
+import pytest
 from hypothesis import HealthCheck, settings
 
 settings.register_profile(
@@ -24,7 +33,67 @@ settings.register_profile(
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "seaguide"))
 
 
+UNIT, INTEGRATION, SIL = "unit", "integration", "sil"
+#: test module -> tier (every tests/test_*.py is in exactly one)
+TIERS: dict[str, str] = {
+    "test_allocation": UNIT,
+    "test_backstepping": UNIT,
+    "test_bezier": UNIT,
+    "test_cse1_model": UNIT,
+    "test_daemon_config": UNIT,
+    "test_daemon_loop": UNIT,
+    "test_dashboard_view_model": UNIT,
+    "test_encounters": UNIT,
+    "test_frames": UNIT,
+    "test_links_mavlink": UNIT,
+    "test_navigation_function": UNIT,
+    "test_nf_kernels": UNIT,
+    "test_obstacle_arrays": UNIT,
+    "test_params": UNIT,
+    "test_paths": UNIT,
+    "test_readme": UNIT,
+    "test_scenario": UNIT,
+    "test_sf_kernels": UNIT,
+    "test_sil_autopilot": UNIT,
+    "test_sil_protocol": UNIT,
+    "test_stepwise": UNIT,
+    "test_stream_function": UNIT,
+    "test_tiers": UNIT,
+    "test_track_table": UNIT,
+    "test_verdict": UNIT,
+    "test_wire": UNIT,
+    "test_demo": INTEGRATION,
+    "test_follow": INTEGRATION,
+    "test_sil_params": INTEGRATION,
+    "test_sim_run_cli": INTEGRATION,
+    "test_telemetry_zenoh": INTEGRATION,
+    "test_traffic_zenoh": INTEGRATION,
+    "test_dashboard_browser": SIL,
+    "test_scenario_suite": SIL,
+    "test_sil_e2e": SIL,
+    "test_sil_mavlink": SIL,
+    "test_wheel": SIL,
+}
+
+
 def pytest_configure(config) -> None:
     from guidance_service import planners
 
     planners.warm_up()
+
+
+def pytest_collection_modifyitems(config, items) -> None:
+    """Mark each test with its module's tier (an explicit ``sil`` mark wins); a module with no
+    tier fails collection."""
+    untiered = set()
+    for item in items:
+        module = Path(str(item.fspath)).stem
+        tier = TIERS.get(module)
+        if tier is None:
+            untiered.add(module)
+        elif item.get_closest_marker(SIL) is None:
+            item.add_marker(getattr(pytest.mark, tier))
+    if untiered:
+        raise pytest.UsageError(
+            f"test module(s) {', '.join(sorted(untiered))} have no tier: add them to tests/conftest.py TIERS"
+        )

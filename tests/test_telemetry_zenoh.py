@@ -6,6 +6,7 @@ from __future__ import annotations
 import contextlib
 import json
 import math
+import re
 import selectors
 import socket
 import subprocess
@@ -482,7 +483,8 @@ def test_a_lone_listening_peer_reports_the_bus_down():
 
 
 class Hub:
-    """``python -m guidance_service.links.hub`` as a subprocess on a fixed loopback endpoint."""
+    """``python -m sil_vessel.harness.hub`` as a subprocess: the first start on port 0 (the hub
+    reports the port it bound on its READY line), a restart on that same endpoint."""
 
     def __init__(self, endpoint: str, mode: str = "router") -> None:
         self.endpoint = endpoint
@@ -495,7 +497,7 @@ class Hub:
                 [
                     sys.executable,
                     "-m",
-                    "guidance_service.links.hub",
+                    "sil_vessel.harness.hub",
                     "--listen",
                     self.endpoint,
                     "--mode",
@@ -505,7 +507,9 @@ class Hub:
                 stderr=subprocess.PIPE,
                 text=True,
             )
-            if self._ready(proc):
+            bound = self._ready(proc)
+            if bound:
+                self.endpoint = bound
                 self.proc = proc
                 return
             proc.kill()
@@ -514,13 +518,15 @@ class Hub:
         pytest.fail(f"hub did not start on {self.endpoint}")
 
     @staticmethod
-    def _ready(proc: subprocess.Popen[str]) -> bool:
+    def _ready(proc: subprocess.Popen[str]) -> str:
+        """The endpoint on the hub's ``READY`` line ('' if it does not report one in time)."""
         assert proc.stdout is not None
         with selectors.DefaultSelector() as sel:
             sel.register(proc.stdout, selectors.EVENT_READ)
             if not sel.select(timeout=WAIT_S):
-                return False
-        return proc.stdout.readline().startswith("READY")
+                return ""
+        m = re.match(r"READY (tcp/127\.0\.0\.1:[1-9]\d*)", proc.stdout.readline())
+        return m.group(1) if m else ""
 
     def stop(self, kill: bool = False) -> None:
         if self.proc is None:
@@ -535,7 +541,7 @@ class Hub:
 
 @pytest.fixture
 def hub() -> Iterator[Hub]:
-    h = Hub(f"tcp/127.0.0.1:{_free_port()}")
+    h = Hub("tcp/127.0.0.1:0")
     h.start()
     try:
         yield h

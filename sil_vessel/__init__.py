@@ -7,5 +7,6 @@ Pure core: :mod:`~sil_vessel.autopilot` (modes, arming, failsafe, setpoint valid
 :mod:`~sil_vessel.traffic` (the scenario's obstacles as tracks). Edges:
 :mod:`~sil_vessel.clock` (pacing), :mod:`~sil_vessel.config` and :mod:`~sil_vessel.main` (the CLI);
 the pymavlink endpoints and signing are :mod:`guidance_service.links.mavlink`, shared with
-``guidance-service``.
+``guidance-service``. :mod:`sil_vessel.harness` runs the vessel, the daemon and the dashboard
+together as processes (SIL tests, ``sil-demo``).
 """

@@ -10,7 +10,8 @@ waits for it.
 Test tiers (docs/testing.md): :data:`TIERS` puts every test module in exactly one tier, marked
 ``unit`` (pure functions, no sockets or processes), ``integration`` (real loopback sockets, child
 processes, whole in-process runs: seconds) or ``sil`` (the SIL processes, the browser, the wheel:
-minutes). A test marked ``@pytest.mark.sil`` in a faster module is in the sil tier only.
+minutes). A test marked ``@pytest.mark.sil`` in a faster module, or listed in :data:`SIL_TESTS`,
+is in the sil tier only.
 ``make test-fast`` runs ``-m "unit or integration"``; a module missing from the table fails
 collection (tests/test_tiers.py checks the table against the files).
 """
@@ -67,14 +68,31 @@ TIERS: dict[str, str] = {
     "test_demo": INTEGRATION,
     "test_follow": INTEGRATION,
     "test_sil_params": INTEGRATION,
-    "test_sim_run_cli": INTEGRATION,
     "test_telemetry_zenoh": INTEGRATION,
     "test_traffic_zenoh": INTEGRATION,
     "test_dashboard_browser": SIL,
     "test_scenario_suite": SIL,
     "test_sil_e2e": SIL,
     "test_sil_mavlink": SIL,
+    "test_sim_run_cli": SIL,
     "test_wheel": SIL,
+}
+
+#: tests of faster modules that start a Python child process for a whole CLI run (seconds of
+#: start-up and compilation each): sil tier, so ``make test-fast`` stays short
+SIL_TESTS: dict[str, frozenset[str]] = {
+    "test_follow": frozenset(
+        {
+            "test_cli_follow_default_path_reaches_goal_with_small_tracking_error",
+            "test_cli_follow_writes_trajectory_csv_with_header_at_10_hz_or_more",
+            "test_cli_follow_writes_png_plot",
+            "test_cli_follow_prints_progress_to_stderr",
+            "test_cli_follow_custom_waypoints_speed_and_time_limit",
+            "test_cli_follow_not_reached_within_time_limit_exits_1",
+            "test_cli_subprocess_bad_arguments_exit_2_with_one_error_line",
+            "test_cli_without_subcommand_exits_2",
+        }
+    ),
 }
 
 
@@ -93,6 +111,8 @@ def pytest_collection_modifyitems(config, items) -> None:
         tier = TIERS.get(module)
         if tier is None:
             untiered.add(module)
+        elif getattr(item, "originalname", item.name) in SIL_TESTS.get(module, ()):
+            item.add_marker(pytest.mark.sil)
         elif item.get_closest_marker(SIL) is None:
             item.add_marker(getattr(pytest.mark, tier))
     if untiered:

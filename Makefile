@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: run follow test browser bench lint clean
+.PHONY: run follow test test-fast browser bench lint clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 
 ## Set up and run the main job: sil-vessel + guidance-service over MAVLink and Zenoh (writes out/demo).
 run: $(STAMP)
-	$(PY) -m guidance_service.demo --out out/demo
+	$(VENV)/bin/sil-demo --out out/demo
 
 ## The in-process path-following demo of the control core (writes out/follow).
 follow: $(STAMP)
@@ -32,6 +32,11 @@ browser:
 test: $(STAMP) browser
 	$(VENV)/bin/ruff check .
 	$(PY) -m pytest -n 2 -q
+
+## The unit and integration tiers only (tests/conftest.py, docs/testing.md): the development loop.
+test-fast: $(STAMP)
+	$(VENV)/bin/ruff check .
+	$(PY) -m pytest -n 2 -q -m "unit or integration"
 
 ## Benchmarks: prints a table of medians.
 bench: $(STAMP)

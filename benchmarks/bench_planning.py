@@ -21,8 +21,6 @@ from guidance_service.encounters.assessment import assess_indexed
 from guidance_service.guidance import stepwise
 from guidance_service.guidance.stepwise import GuidanceParams
 from guidance_service.paths.path import plan_segment
-from guidance_service.planners import navigation_function as nf
-from guidance_service.planners import stream_function as sf
 from guidance_service.planners.base import PlannerInput
 from guidance_service.world import Obstacle, OwnShip, Workspace
 from guidance_service.world.obstacles import ObstacleArrays
@@ -76,10 +74,8 @@ def _breakdown(method: str, n: int) -> list[Case]:
     inp = PlannerInput(
         _WS, own_then, path.end_point, first.target, obs_then, encounters, dt, step_dt, positions
     )
-    if method == "nf":
-        planner = lambda: nf.step(inp, params.nf, params.variant)  # noqa: E731
-    else:
-        planner = lambda: sf.step(inp, params.sf, params.variant)  # noqa: E731
+    registered, own_params = params.planner, params.planner_params
+    planner = lambda: registered.step(inp, own_params)  # noqa: E731
     nxt = planner().next_waypoint
     seg = plan_segment(path.segments[-1], path.end_point, nxt, params.path)
     stages = {

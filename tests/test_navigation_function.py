@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 from guidance_service.encounters.types import Encounter, Role, Side, Situation
 from guidance_service.frames import body_to_ned, wrap_pi
 from guidance_service.params import ParamError, from_mapping
+from guidance_service.planners._nf_rows import row_table
 from guidance_service.planners.base import PlannerInput, Variant
 from guidance_service.planners.colregs_filter import (
     ColregsFilterParams,
@@ -804,7 +805,7 @@ def test_turning_clearance_equals_the_reference_check(k):
     from guidance_service.planners import navigation_function as nf
 
     rng = np.random.default_rng(k)
-    rows = nf._rows(5, 0.2, 0.2, 4)
+    rows = row_table(5, 0.2, 0.2, 4)
     ring = rows.ring
     tau, dt = 5.0, 5.0
     for _ in range(20):
@@ -848,7 +849,7 @@ def test_logs_in_place_by_runs_equal_the_logs_of_every_row():
 
     rng = np.random.default_rng(5)
     for min_step in (0, 2, 4, 5):
-        rows = nf._rows(5, 0.2, 0.2, min_step)
+        rows = row_table(5, 0.2, 0.2, min_step)
         d2 = rng.uniform(0.1, 100.0, (rows.ring.dn.shape[0], nf._MANY + 77))
         want = np.log(d2).sum(axis=1)[rows.index]
         assert np.array_equal(nf._log_sums(d2.copy(), rows), want)
@@ -866,8 +867,8 @@ def test_batched_colregs_rules_equal_the_single_rules():
     assert np.array_equal(cf._starboard_rows([c[:1] for c in columns], dn, de), rows[:1])
     for line, row in zip(lines, rows, strict=True):
         assert np.array_equal(row, cf.starboard_of_line(*line, dn, de))
-    assert cf._row_bits(rows) == [cf._bits(r) for r in rows]
-    assert np.array_equal(cf._unbits(cf._bits(rows[0]), 57), rows[0])
+    assert cf._row_bits(rows) == [cf.mask_bits(r) for r in rows]
+    assert np.array_equal(cf.bits_mask(cf.mask_bits(rows[0]), 57), rows[0])
     origin = (0.3, -0.2)
     bows, states = [], []
     for _ in range(30):

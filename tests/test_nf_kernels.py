@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 from guidance_service.encounters.types import Encounter, Role, Side, Situation
 from guidance_service.planners import _nf_kernels as nfk
 from guidance_service.planners import navigation_function as nf
+from guidance_service.planners._nf_rows import row_table
 from guidance_service.planners.base import PlannerInput, PlannerStep, Variant
 from guidance_service.world import Obstacle, OwnShip, Workspace
 from guidance_service.world.obstacles import ObstacleArrays
@@ -128,7 +129,7 @@ def test_log_u_equals_reference_potential(seed: int, n: int) -> None:
     plain-difference reference _log_u, away from obstacles (where the product's rounding is
     ~1e-16 |q|^2)."""
     rng = np.random.default_rng(seed)
-    rows = nf._rows(5, 0.2, 0.2, 4)
+    rows = row_table(5, 0.2, 0.2, 4)
     ring = rows.ring
     rel = np.zeros((5, n + 2))
     rel[0, :n] = rng.choice([-1.0, 1.0], n) * rng.uniform(1.5, 8.0, n)
@@ -193,7 +194,7 @@ def test_colregs_compiled_equals_filter_bits(encs, course, side, mask_bits, dt):
     from guidance_service.planners import colregs_filter as cf
 
     cp = cf.ColregsFilterParams(overtaking_side=side)
-    rows = nf._rows(5, _WS.d_x, _WS.d_y, 4)
+    rows = row_table(5, _WS.d_x, _WS.d_y, 4)
     m1 = rows.dn.shape[0]
     allowed = np.array([(mask_bits >> i) & 1 for i in range(m1)], dtype=bool)
     allowed[-1] = False
@@ -209,11 +210,11 @@ def test_colregs_compiled_equals_filter_bits(encs, course, side, mask_bits, dt):
     pc = (0.3, -0.2)
     active, positions = cf.acted_on_positions(encounters, inp.encounter_index)
     want_bits, want_notes = cf.colregs_filter_bits(
-        pc, rows.dn, rows.de, course, active, arrays.states(positions), dt, cp, cf._bits(allowed),
+        pc, rows.dn, rows.de, course, active, arrays.states(positions), dt, cp, cf.mask_bits(allowed),
         rows.ring.reach_sq_m,
     )  # fmt: skip
     got = allowed.copy()
     notes: list[str] = []
     nf._colregs_compiled(inp, arrays.values, pc, course, dt, cp, rows, got, notes)
     assert notes == want_notes
-    assert np.array_equal(got, cf._unbits(want_bits, m1))
+    assert np.array_equal(got, cf.bits_mask(want_bits, m1))

@@ -806,10 +806,10 @@ _ROLES = list(Role)
     sink=st.sampled_from([1e-9, 0.4, 3.2]),
 )
 def test_choice_list_equals_choice(seed, n, course, sink):
-    """vortex._choice_list (the batch on plain floats) gives _choice's strengths and reasons bit
+    """vortex.choice_list (the batch on plain floats) gives _choice's strengths and reasons bit
     for bit: every situation/role/risk, static obstacles, missing encounters, CPA nan/inf/negative,
     17(b) both ways, the degenerate astern sign."""
-    from guidance_service.planners.vortex import _choice, _choice_list
+    from guidance_service.planners.vortex import _choice, choice_list
 
     rng = np.random.default_rng(seed)
     own = OwnShip(*(float(v) for v in rng.uniform(-5, 5, 2)), course, 0.2 * math.cos(course), 0.0)
@@ -830,7 +830,7 @@ def test_choice_list_equals_choice(seed, n, course, sink):
         )  # fmt: skip
         encs.append(None if rng.random() < 0.1 else enc)
     speeds = [math.hypot(s[2], s[3]) for s in states]
-    got = _choice_list(own, own.course_rad, states, speeds, encs, P, TARGET, sink)
+    got = choice_list(own, own.course_rad, states, speeds, encs, P, TARGET, sink)
     want = [_choice(own, s, e, P, TARGET, sink) for s, e in zip(states, encs, strict=True)]
     assert len(got) == len(want)
     for (gc, gw), (wc, ww) in zip(got, want, strict=True):

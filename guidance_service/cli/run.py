@@ -1,6 +1,7 @@
-"""``guidance-sim run SCENARIO.toml... --method nf|sf|nf-original|sf-original|all [--out DIR]``.
+"""``guidance-sim run SCENARIO.toml... --method METHOD|all [--out DIR]``.
 
-Runs each scenario in process with each method (planner -> Bézier QP -> controller ->
+Runs each scenario in process with each method (a registered planner method, ``all``: every
+one of :func:`~guidance_service.planners.registry.methods`) (planner -> Bézier QP -> controller ->
 allocator -> plant, obstacles moving) and writes ``report.json``, ``report.md`` and
 ``runs/<scenario>__<method>.{csv,png}`` (see :mod:`guidance_service.sim.report`).
 
@@ -27,7 +28,7 @@ def add_run(p: argparse.ArgumentParser) -> None:
         "--method",
         default=ALL,
         choices=(*METHODS, ALL),
-        help="waypoint planner; 'all' runs nf, sf, nf-original and sf-original (default all)",
+        help=f"waypoint planner; 'all' runs {', '.join(METHODS)} (default all)",
     )
     p.add_argument("--out", default="out/run", metavar="DIR", help="output directory (default out/run)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots (faster)")
@@ -45,7 +46,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         scenarios = [load_scenario(f) for f in args.scenarios]
     except ParamError as exc:
         parser.error(f"scenario: {exc}")
-    methods = ("nf", "sf", "nf-original", "sf-original") if args.method == ALL else (args.method,)
+    methods = METHODS if args.method == ALL else (args.method,)
     from guidance_service import planners
 
     planners.warm_up()  # compile the kernels now, not inside the first timed planner step

@@ -5,7 +5,7 @@ Tables (``deploy/guidance-service.example.toml`` lists every key with its defaul
     vessel_id = "cse1"     # top level: the vessel's id (Zenoh keys, logs, own Track)
     [mavlink]              # the autopilot link (MavlinkConfig)
     [control]              # setpoint mode, control rate, backstepping gains, force maxima
-    [guidance]             # planner (nf/sf) and its parameters, encounter assessment, Bézier paths
+    [guidance]             # planner (registered method), fallback chain, parameters, encounters, paths
     [workspace]            # the planning grid (Table 7.2)
     [origin]               # geodetic origin of the local NED frame
     [mission]              # the targets: from this file or from the vessel's mission
@@ -44,6 +44,7 @@ from guidance_service.links.mavlink import check_connection_string, check_messag
 from guidance_service.links.zenoh_session import ZenohParams
 from guidance_service.params.load import read_toml
 from guidance_service.params.schema import ParamError, describe, field_spec, from_mapping, to_mapping
+from guidance_service.planners import registry
 from guidance_service.tracks.params import TrackTableParams
 from guidance_service.world import Workspace
 
@@ -389,8 +390,7 @@ class DaemonConfig:
             check_chunk(self.vessel_id, "vessel_id")
         except ValueError as exc:
             raise ParamError("vessel_id", str(exc)) from None
-        if self.guidance.planner not in ("nf", "sf"):
-            raise ParamError("guidance.method", f"unknown planner {self.guidance.method!r}")
+        registry.get(self.guidance.method, "guidance.method")  # a registered planner, else ParamError
         if self.mission.source == "config":
             for i, (n, e) in enumerate(self.mission.waypoints_m):
                 if not self.workspace.contains(n, e):
@@ -507,7 +507,8 @@ def _toml_lines(data: Mapping[str, Any], prefix: str, lines: list[str], docs: Ma
         doc = docs.get(key)
         if doc:
             lines.append(f"# {doc}")
-        lines.append(f"{k} = {_toml_value(v)}")
+        # an unset optional key (None, e.g. guidance.fallback) has no TOML value: shown commented out
+        lines.append(f"# {k} = (unset)" if v is None else f"{k} = {_toml_value(v)}")
     for k, v in tables:
         _toml_lines(v, f"{prefix}.{k}" if prefix else k, lines, docs)
 

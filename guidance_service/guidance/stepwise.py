@@ -38,11 +38,11 @@ the waypoint.
 
 **Stuck planner fallback.** A planner step is *stuck* when it flags ``stuck`` (a local minimum
 or saddle of the potential, a stagnation point of the flow) or does not move. Then, for this
-step only, the *other* method is asked (navigation function for the stream function and vice
-versa: the navigation function has no stagnation points besides saddles and the flow goes
-around saddles of the potential). If that is stuck too, the waypoint ``n_r`` cells straight
-towards the target is taken when it is outside every obstacle, else the planner's own choice
-is kept. Every fallback is counted (``stuck_fallbacks``).
+step only, the planners of ``GuidanceParams.fallback`` (unset: the method's registered
+``default_fallback``) are asked in turn and the first step that is not stuck is taken; a
+fallback that *amends* (``straight``: ``n_r`` cells towards the target, if outside every
+obstacle) replaces only the waypoint. If every fallback is stuck the planner's own choice is
+kept. Every fallback is counted (``stuck_fallbacks``).
 """
 
 from __future__ import annotations
@@ -51,6 +51,7 @@ import itertools
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 from guidance_service.encounters.assessment import assess_indexed
 from guidance_service.encounters.params import EncounterParams
@@ -60,12 +61,15 @@ from guidance_service.paths.bezier import BezierCurve, Point
 from guidance_service.paths.params import PathParams
 from guidance_service.paths.path import Path, plan_segment
 from guidance_service.planners import navigation_function as nf
+from guidance_service.planners import registry
 from guidance_service.planners import stream_function as sf
-from guidance_service.planners.base import PlannerInput, PlannerStep, Variant
+from guidance_service.planners.base import PlannerInput, PlannerStep
+from guidance_service.planners.registry import Registration
 from guidance_service.world import Obstacle, OwnShip, Workspace
 from guidance_service.world.obstacles import ObstacleArrays
 
-METHODS = ("nf", "sf", "nf-original", "sf-original")
+#: the planners selectable as ``guidance.method`` (:func:`~guidance_service.planners.registry.methods`)
+METHODS = registry.methods()
 
 
 @dataclass(frozen=True, slots=True)
@@ -73,6 +77,13 @@ class GuidanceParams:
     """Method choice and the parameters of every stage of the stepwise guidance."""
 
     method: str = field_spec("sf", choices=METHODS, doc="waypoint planner and variant")
+    fallback: tuple[str, ...] | None = field_spec(
+        None,
+        choices=registry.names(),
+        doc="planners asked in turn, for that step only, when the method's step is stuck; unset = "
+        "the method's registered chain (nf: sf, straight; sf: nf, straight; nf-original: "
+        "sf-original, straight; sf-original: nf-original, straight); [] = none",
+    )
     speed_mps: float = field_spec(0.2, lo=0.0, lo_open=True, hi=10.0, unit="m/s", doc="path speed U")
     nf: nf.NavigationFunctionParams = field_spec(nf.NavigationFunctionParams(), doc="Table 7.3")
     sf: sf.StreamFunctionParams = field_spec(sf.StreamFunctionParams(), doc="Table 7.4")
@@ -118,14 +129,23 @@ class GuidanceParams:
     def validate(self) -> None:
         if self.method not in METHODS:
             raise ParamError("method", f"must be one of {', '.join(METHODS)}; got {self.method!r}")
+        if self.fallback is not None:
+            registry.check_chain(self.fallback, "fallback")
 
     @property
-    def planner(self) -> str:
-        return self.method.split("-")[0]
+    def planner(self) -> Registration:
+        """The registered planner of ``method``."""
+        return registry.get(self.method)
 
     @property
-    def variant(self) -> Variant:
-        return Variant.ORIGINAL if self.method.endswith("-original") else Variant.COLREGS
+    def planner_params(self) -> Any:
+        """The parameters of ``method``'s planner (its GuidanceParams field)."""
+        return registry.get(self.method).params_of(self)
+
+    @property
+    def fallback_chain(self) -> tuple[str, ...]:
+        """``fallback``, or the method's registered default chain when unset."""
+        return registry.get(self.method).default_fallback if self.fallback is None else self.fallback
 
 
 @dataclass(frozen=True, slots=True)
@@ -172,31 +192,37 @@ def start(start_point: Point, target: Point) -> GuidanceState:
     return GuidanceState(target=tgt, waypoints=(pts,))
 
 
-def _planner_step(planner: str, inp: PlannerInput, params: GuidanceParams, variant: Variant) -> PlannerStep:
-    if planner == "nf":
-        return nf.step(inp, params.nf, variant)
-    return sf.step(inp, params.sf, variant)
-
-
 def _is_stuck(step: PlannerStep, current: Point) -> bool:
     moved = math.hypot(step.next_waypoint[0] - current[0], step.next_waypoint[1] - current[1])
     return step.stuck or moved < 1e-9
 
 
-def _inside_any(p: Point, obstacles: ObstacleArrays) -> bool:
-    v = obstacles.values
-    return any(
-        math.hypot(p[0] - n, p[1] - e) <= r for n, e, r in zip(*v[:, [0, 1, 4]].T.tolist(), strict=True)
-    )
+def _fallback(
+    step: PlannerStep,
+    inp: PlannerInput,
+    params: GuidanceParams,
+    planner: Registration,
+    planner_params: Any,
+    current: Point,
+) -> tuple[PlannerStep, str]:
+    """The stuck ``step`` replaced by the first step of ``params.fallback_chain`` that is not
+    stuck (an amending planner replaces only the waypoint), or kept; and the note saying which."""
+    tried = [planner.label]
+    for i, name in enumerate(params.fallback_chain):
+        fb = registry.get(name, f"guidance.fallback[{i}]")
+        alt = fb.step(inp, planner_params if fb.params_key is None else fb.params_of(params))
+        if not _is_stuck(alt, current):
+            if fb.amends:
+                note = f"{_who(tried)} stuck: {fb.label} step towards the target"
+                return replace(step, next_waypoint=alt.next_waypoint, reached=alt.reached, stuck=False), note
+            return alt, f"{planner.label} stuck: took the {fb.label} step"
+        if not fb.amends:
+            tried.append(fb.label)
+    return step, f"{_who(tried)} stuck: kept the planner's choice"
 
 
-def _straight_step(current: Point, target: Point, workspace: Workspace, n_r: int) -> Point:
-    dn, de = target[0] - current[0], target[1] - current[1]
-    d = math.hypot(dn, de)
-    reach = n_r * min(workspace.d_x, workspace.d_y)
-    if d <= reach:
-        return target
-    return (current[0] + dn / d * reach, current[1] + de / d * reach)
+def _who(labels: list[str]) -> str:
+    return labels[0] if len(labels) == 1 else "both planners" if len(labels) == 2 else "all planners"
 
 
 def _own_at(state: GuidanceState, own: OwnShip, speed_mps: float) -> OwnShip:
@@ -275,10 +301,9 @@ def _final_leg(
     if step.reached or math.dist(step.next_waypoint, inp.target) >= params.min_final_leg_m:
         return None
     cells = math.ceil(inp.workspace.chebyshev_cells(current, inp.target) - 1e-9) + 1
-    if params.planner == "nf":
-        alt = nf.step(inp, replace(params.nf, n_r=max(cells, params.nf.n_r)), params.variant)
-    else:
-        alt = sf.step(inp, replace(params.sf, n_r=max(cells, params.sf.n_r)), params.variant)
+    planner = params.planner
+    own = planner.params_of(params)
+    alt = planner.step(inp, replace(own, n_r=max(cells, own.n_r)))
     return alt if alt.reached else None
 
 
@@ -305,7 +330,9 @@ def plan_next(
         own_then, obs_then, params.encounter, state.encounters, safety_margin_m=params.risk_margin_m
     )
     current = state.waypoints[-1] if state.path is None else state.path.end_point
-    n_r = params.nf.n_r if params.planner == "nf" else params.sf.n_r
+    planner = params.planner
+    planner_params = planner.params_of(params)
+    n_r = planner_params.n_r
     step_dt = n_r * min(workspace.d_x, workspace.d_y) / params.speed_mps
     inp = PlannerInput(
         workspace=workspace,
@@ -318,21 +345,10 @@ def plan_next(
         step_dt_s=step_dt,
         encounter_index=positions,
     )
-    step = _planner_step(params.planner, inp, params, params.variant)
+    step = planner.step(inp, planner_params)
     stuck_note: str | None = None
     if _is_stuck(step, current):
-        other = "sf" if params.planner == "nf" else "nf"
-        alt = _planner_step(other, inp, params, params.variant)
-        if not _is_stuck(alt, current):
-            step, stuck_note = alt, f"{params.planner} stuck: took the {other} step"
-        else:
-            straight = _straight_step(current, state.target, workspace, n_r)
-            if not _inside_any(straight, obs_then) and math.dist(straight, current) > 1e-9:
-                reached = math.dist(straight, state.target) < 1e-9
-                step = replace(step, next_waypoint=straight, reached=reached, stuck=False)
-                stuck_note = "both planners stuck: straight step towards the target"
-            else:
-                stuck_note = "both planners stuck: kept the planner's choice"
+        step, stuck_note = _fallback(step, inp, params, planner, planner_params, current)
     final = _final_leg(step, inp, params, current)
     if final is not None:
         step = replace(final, notes=(*final.notes, "short last leg: target taken"))

@@ -40,6 +40,7 @@ import numpy as np
 
 from guidance_service.planners._kernel_math import JIT, pairwise
 from guidance_service.planners._kernel_math import fma as _fma
+from guidance_service.planners._nf_rows import row_table
 
 _jit = JIT
 _LOGE2 = 0.693147180559945309417232121458176568
@@ -352,9 +353,7 @@ def select(
 def warm_up() -> None:
     """Compile (or load from the on-disk cache) every kernel with the production types (call
     once at start-up; the ring tables read-only, as the planner passes them)."""
-    from guidance_service.planners.navigation_function import _rows
-
-    rows = _rows(1, 1.0, 1.0, 1)
+    rows = row_table(1, 1.0, 1.0, 1)
     ring = rows.ring
     rel = np.array([[2.0, 0.5, 3.0, 0.0], [0.0, 1.5, 3.0, 0.0], [0.1, 0.0, 0.0, 0.0],
                     [0.0, -0.1, 0.0, 0.0], [0.5, 0.0, 0.0, 0.0]])  # fmt: skip

@@ -1,8 +1,8 @@
 """Types shared by the stepwise waypoint planners (thesis chapter 5, Fig. 3.2).
 
-A planner is a pure function ``step(PlannerInput, params) -> PlannerStep``: given the world
-at the current waypoint, choose the next waypoint on the grid. The runner (in-process
-simulation or daemon) calls it at every waypoint arrival or when the encounter picture changes.
+A planner (:class:`Planner`) is a pure function ``step(PlannerInput, params) -> PlannerStep``:
+given the world at the current waypoint, choose the next waypoint on the grid. The guidance
+finds it by name in :mod:`guidance_service.planners.registry`.
 """
 
 from __future__ import annotations
@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
+from typing import Any, Protocol
 
 from guidance_service.encounters.types import Encounter
 from guidance_service.world import Obstacle, OwnShip, Workspace
@@ -97,3 +98,16 @@ def encounter_states(
     chosen = [e for e in encounters if wanted(e)]
     states = [None if (o := by_id.get(e.obstacle_id)) is None else state_of(o) for e in chosen]
     return chosen, states
+
+
+class Planner(Protocol):
+    """A waypoint planner: ``step(PlannerInput, params) -> PlannerStep`` with parameters of type
+    ``params_type`` (its registration: :mod:`guidance_service.planners.registry`)."""
+
+    @property
+    def name(self) -> str: ...
+
+    @property
+    def params_type(self) -> type: ...
+
+    def step(self, inp: PlannerInput, params: Any) -> PlannerStep: ...

@@ -308,28 +308,28 @@ def colregs_filter_states(
     if not active:
         return FilterResult(np.ones(dn.shape, dtype=bool) if mask is None else mask.copy(), ())
     n = dn.size
-    allowed = (1 << n) - 1 if mask is None else _bits(mask.ravel())
+    allowed = (1 << n) - 1 if mask is None else mask_bits(mask.ravel())
     if reach_m is None:
         reach_m = float(np.sqrt(np.max(dn * dn + de * de))) if dn.size else 0.0
     allowed, notes = colregs_filter_bits(
         origin, dn.ravel(), de.ravel(), own.course_rad, active, states, horizon_s, params, allowed, reach_m
     )
-    return FilterResult(_unbits(allowed, n).reshape(dn.shape), tuple(notes))
+    return FilterResult(bits_mask(allowed, n).reshape(dn.shape), tuple(notes))
 
 
-def _bits(mask: np.ndarray) -> int:
+def mask_bits(mask: np.ndarray) -> int:
     """A 1-D boolean mask as a Python int, element ``i`` at bit ``i``."""
     return int.from_bytes(np.packbits(mask, bitorder="little").tobytes(), "little")
 
 
-def _unbits(bits: int, n: int) -> np.ndarray:
-    """The inverse of :func:`_bits`: a new boolean array of ``n`` elements."""
+def bits_mask(bits: int, n: int) -> np.ndarray:
+    """The inverse of :func:`mask_bits`: a new boolean array of ``n`` elements."""
     raw = np.frombuffer(bits.to_bytes((n + 7) >> 3, "little"), dtype=np.uint8)
     return np.unpackbits(raw, count=n, bitorder="little").view(bool)
 
 
 def _row_bits(rows: np.ndarray) -> list[int]:
-    """:func:`_bits` of each row of a 2-D boolean array (one packing call)."""
+    """:func:`mask_bits` of each row of a 2-D boolean array (one packing call)."""
     packed = np.packbits(rows, axis=1, bitorder="little")
     width = packed.shape[1]
     if not width:
@@ -459,11 +459,11 @@ def colregs_filter_bits(
             rule = bow[row]
         elif kind == _PORT:
             if port is None:
-                port = _bits(no_port_turn(course, dn, de))
+                port = mask_bits(no_port_turn(course, dn, de))
             rule = port
         else:
-            among = _unbits(allowed, dn.shape[0])
-            rule = _bits(within_course(course, params.stand_on_half_angle_rad, dn, de, among))
+            among = bits_mask(allowed, dn.shape[0])
+            rule = mask_bits(within_course(course, params.stand_on_half_angle_rad, dn, de, among))
         narrowed = allowed & rule
         k = narrowed.bit_count()
         if not k:

@@ -121,16 +121,18 @@ import numpy as np
 from guidance_service.encounters.types import Encounter, Role, Situation
 from guidance_service.params.schema import ParamError, field_spec
 from guidance_service.planners import _nf_kernels as _nfk
+from guidance_service.planners._nf_rows import Ring, Rows, row_table, single_ring
 from guidance_service.planners.base import PlannerInput, PlannerStep, Variant, encounter_states
 from guidance_service.planners.colregs_filter import (
     ColregsFilterParams,
-    _bits,
-    _unbits,
     acted_on,
     acted_on_positions,
+    bits_mask,
     colregs_filter_bits,
+    mask_bits,
     narrow_mask,
 )
+from guidance_service.planners.registry import Registration, register
 from guidance_service.world import Obstacle, Workspace
 from guidance_service.world.obstacles import ObstacleArrays
 
@@ -388,74 +390,6 @@ def potential_grid(
 # --- the planner step ---------------------------------------------------------------------------
 
 
-def _features(dn: np.ndarray, de: np.ndarray) -> np.ndarray:
-    """Per-offset features ``[dn, de, 1, l^2, l dn, l de, l]`` (``l = |(dn, de)|``), so that the
-    squared distances of the step are matrix products (see :func:`_step`)."""
-    length = np.hypot(dn, de)
-    return np.stack((dn, de, np.ones_like(dn), length * length, length * dn, length * de, length), axis=1)
-
-
-@dataclass(frozen=True, slots=True)
-class _Ring:
-    """Candidate offsets of (5.6) in row-major order, plus ``(0, 0)`` (the current node) last."""
-
-    di: np.ndarray
-    dj: np.ndarray
-    dn: np.ndarray  # metres north
-    de: np.ndarray  # metres east
-    feat: np.ndarray  # (M + 1, 7) _features
-    feat4: np.ndarray  # its first four columns (squared distances to points)
-    reach_m: float  # largest offset
-    reach_sq_m: float  # the same as sqrt(max(dn^2 + de^2)) (colregs_filter's expression)
-    cheb: np.ndarray  # Chebyshev grid distance from the current node (0 for the node itself)
-    safe_len: np.ndarray  # |offset|, 1 where it is 0 (the divisor of the turn angle)
-    origin: np.ndarray  # |offset| == 0 (the current node)
-
-
-@lru_cache(maxsize=32)
-def _ring(n_r: int, d_x: float, d_y: float) -> _Ring:
-    """Offsets with Chebyshev norm 1..n_r and the current node (memoised, read-only arrays)."""
-    r = np.arange(-n_r, n_r + 1)
-    di, dj = np.meshgrid(r, r, indexing="ij")
-    keep = (di != 0) | (dj != 0)
-    di = np.append(di[keep], 0)
-    dj = np.append(dj[keep], 0)
-    dn = di * d_x
-    de = dj * d_y
-    feat = _features(dn, de)
-    ring = _Ring(
-        di,
-        dj,
-        dn,
-        de,
-        feat,
-        feat[:, :4].copy(),
-        float(feat[:, 6].max()),
-        float(np.sqrt(np.max(dn * dn + de * de))),
-        *_ring_tables(di, dj, feat),
-    )
-    for a in (di, dj, dn, de, feat, ring.feat4, ring.cheb, ring.safe_len, ring.origin):
-        a.flags.writeable = False
-    return ring
-
-
-def _ring_tables(
-    di: np.ndarray, dj: np.ndarray, feat: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``cheb``, ``safe_len`` and ``origin`` of :class:`_Ring`."""
-    length = feat[:, 6]
-    return np.maximum(np.abs(di), np.abs(dj)), np.where(length > 0.0, length, 1.0), length == 0.0
-
-
-def _single_ring(dn: float, de: float) -> _Ring:
-    """A one-row "ring": the offset ``(dn, de)`` (the target) for :func:`_clearance`."""
-    a = np.array([dn])
-    b = np.array([de])
-    feat = _features(a, b)
-    z = np.zeros(1, dtype=int)
-    return _Ring(z, z, a, b, feat, feat[:, :4].copy(), 0.0, 0.0, *_ring_tables(z, z, feat))
-
-
 def _near(
     obs: np.ndarray, q2: np.ndarray, params: NavigationFunctionParams, reach_m: float, horizon_s: float
 ) -> np.ndarray:
@@ -558,54 +492,11 @@ def _motion_columns(near: np.ndarray, dt: float, tau: float) -> np.ndarray:
     )
 
 
-@dataclass(frozen=True, slots=True, eq=False)
-class _Rows:
-    """The ring rows a step can choose, in row-major order (:func:`_rows`), then the current node
-    (the last row); with ``dn``, ``de``, ``safe_len`` and ``origin`` as in :class:`_Ring`."""
-
-    ring: _Ring
-    index: np.ndarray  # the rows' positions in ``ring`` (the current node last)
-    di: np.ndarray
-    dj: np.ndarray
-    dn: np.ndarray
-    de: np.ndarray
-    length: np.ndarray  # |offset| (ring.feat[:, 6])
-    safe_len: np.ndarray
-    origin: np.ndarray  # only the last row
-    runs: tuple[tuple[int, int], ...]  # ``index`` as runs of consecutive ring rows [a, b)
-    dn_list: tuple[float, ...]  # ``dn`` and ``de`` as Python floats
-    de_list: tuple[float, ...]
-
-
-@lru_cache(maxsize=32)
-def _rows(n_r: int, d_x: float, d_y: float, min_step_cells: int) -> _Rows:
-    """The rows of :func:`_ring` with Chebyshev distance ``>= max(min_step_cells, 1)`` (the only
-    ones a step can choose) and the current node (memoised, read-only arrays)."""
-    ring = _ring(n_r, d_x, d_y)
-    index = np.append(np.flatnonzero(ring.cheb >= max(min_step_cells, 1)), ring.dn.shape[0] - 1)
-    starts = [0, *np.flatnonzero(np.diff(index) != 1) + 1]
-    ends = [*starts[1:], index.shape[0]]
-    rows = _Rows(
-        ring,
-        index,
-        *(
-            a[index]
-            for a in (ring.di, ring.dj, ring.dn, ring.de, ring.feat[:, 6], ring.safe_len, ring.origin)
-        ),
-        tuple((int(index[a]), int(index[b - 1]) + 1) for a, b in zip(starts, ends, strict=True)),
-        tuple(ring.dn[index].tolist()),
-        tuple(ring.de[index].tolist()),
-    )
-    for a in (index, rows.di, rows.dj, rows.dn, rows.de, rows.length, rows.safe_len, rows.origin):
-        a.flags.writeable = False
-    return rows
-
-
 #: from this many obstacles on, the step's logs are taken in place in the matrix product
 _MANY = 128
 
 
-def _log_sums(d2: np.ndarray, rows: _Rows) -> np.ndarray:
+def _log_sums(d2: np.ndarray, rows: Rows) -> np.ndarray:
     """``sum_i log d2[r, i]`` for the ring rows ``r`` of ``rows.index``, the log taken in place on
     ``d2`` (ring rows x points; the squared distances are not needed any more). With few points
     every ring row is taken (one call); with many only the runs of rows evaluated, and no second
@@ -645,7 +536,7 @@ def _any_rows(flags: np.ndarray, m: int, p: int) -> np.ndarray:
 
 
 @lru_cache(maxsize=64)
-def _row_tiles(rows: _Rows, tau: float, p: int) -> tuple[np.ndarray, np.ndarray]:
+def _row_tiles(rows: Rows, tau: float, p: int) -> tuple[np.ndarray, np.ndarray]:
     """The ring rows' offsets ``(2, M p)`` and run times ``tau |offset|`` (twice, ``(2, M p)``),
     each repeated ``p`` times (the flat layout of :func:`_clearance_turning`; read-only)."""
     return _tiles(rows.dn, rows.de, tau * rows.length, p)
@@ -787,7 +678,7 @@ def _clearance_turning(
 
 
 def _clearance(
-    ring: _Ring,
+    ring: Ring,
     d0: np.ndarray,
     near: np.ndarray,
     qq: np.ndarray,
@@ -835,7 +726,7 @@ def _clearance(
 
 
 def _clearance_delayed(
-    ring: _Ring,
+    ring: Ring,
     delay_s: np.ndarray,
     d0: np.ndarray,
     near: np.ndarray,
@@ -908,14 +799,14 @@ def step(
 
 def _frame(
     ws: Workspace, cur: tuple[float, float], params: NavigationFunctionParams
-) -> tuple[float, float, int, int, tuple[float, float], _Rows]:
+) -> tuple[float, float, int, int, tuple[float, float], Rows]:
     """The step's grid frame: ``(d_x, d_y, i0, j0, p_c, rows)`` with ``p_c`` the node nearest
-    to the current waypoint and ``rows`` the candidate rows of :func:`_rows`."""
+    to the current waypoint and ``rows`` the candidate rows of :func:`row_table`."""
     size, cells = ws.size_m, ws.cells
     dx = size[0] / cells[0]  # Workspace.d_x, d_y
     dy = size[1] / cells[1]
     i0, j0, pc_n, pc_e = ws.snap(*cur)
-    return dx, dy, i0, j0, (pc_n, pc_e), _rows(params.n_r, dx, dy, params.min_step_cells)
+    return dx, dy, i0, j0, (pc_n, pc_e), row_table(params.n_r, dx, dy, params.min_step_cells)
 
 
 def _step_compiled(
@@ -958,7 +849,7 @@ def _step_compiled(
         near_obs = obs[:, near]
         if params.clearance_m > 0.0:
             near_obs[4] += params.clearance_m
-        t_ring = _single_ring(tn, te)
+        t_ring = single_ring(tn, te)
         t_d0 = t_ring.feat4 @ cols[:, near]
         t_delay = _turn_angles(t_ring, course) / params.turn_rate_rps
         if k:
@@ -1001,10 +892,10 @@ def _step_compiled(
                 active, states = encounter_states(inp, acted_on)
                 if active:
                     bits, rule_notes = colregs_filter_bits(
-                        pc, rows.dn, rows.de, course, active, states, dt, params.colregs, _bits(allowed),
+                        pc, rows.dn, rows.de, course, active, states, dt, params.colregs, mask_bits(allowed),
                         ring.reach_sq_m,
                     )  # fmt: skip
-                    allowed = _unbits(bits, m + 1)
+                    allowed = bits_mask(bits, m + 1)
                     notes.extend(rule_notes)
         if any_conflict:
             sq_n, inside_n = _nfk.next_sq(ring.feat, rows.index, rel, dt, params.obstacle_radius_m)
@@ -1066,7 +957,7 @@ def _colregs_compiled(
     course: float,
     dt: float,
     cp: ColregsFilterParams,
-    rows: _Rows,
+    rows: Rows,
     allowed: np.ndarray,
     notes: list[str],
 ) -> None:
@@ -1129,7 +1020,7 @@ def _step_reference(
     ``|o|^2 - 2 o.q + |q|^2``: one matrix product of the cached offset features with per-point
     columns, instead of elementwise differences over candidates x obstacles.
 
-    Only the rows a step can choose are evaluated further (:func:`_rows`: Chebyshev distance
+    Only the rows a step can choose are evaluated further (:func:`row_table`: Chebyshev distance
     ``>= min_step_cells``, in row-major order, so ties still go to the first in row-major order)
     and the current node (last): the other rows can never be allowed, so their checks, potential
     and rules cannot change the choice, the counts or the notes."""
@@ -1180,7 +1071,7 @@ def _step_reference(
         near_pad = near.tolist() + [n_obs] * (_width(k) - k)
 
     if max(abs(tn) / dx, abs(te) / dy) <= n_r + 1e-9:  # the target within range: take it if clear
-        t_ring = _single_ring(tn, te)
+        t_ring = single_ring(tn, te)
         t_d0 = t_ring.feat4 @ cols[:, near]
         if turning and k:
             t_pad = np.zeros((1, len(near_pad)))
@@ -1261,10 +1152,10 @@ def _step_reference(
                 active, states = encounter_states(inp, acted_on)
             if active:
                 bits, rule_notes = colregs_filter_bits(
-                    pc, rows.dn, rows.de, course, active, states, dt, params.colregs, _bits(allowed),
+                    pc, rows.dn, rows.de, course, active, states, dt, params.colregs, mask_bits(allowed),
                     ring.reach_sq_m,
                 )  # fmt: skip
-                allowed = _unbits(bits, m + 1)
+                allowed = bits_mask(bits, m + 1)
                 notes.extend(rule_notes)
         if dt > 0.0 and np.count_nonzero(in_conflict):
             cols_n = _distance_columns(obs[0] + obs[2] * dt, obs[1] + obs[3] * dt)
@@ -1281,7 +1172,7 @@ def _step_reference(
     return PlannerStep(nxt, False, float(f[best]), np.count_nonzero(allowed), stuck, tuple(notes))
 
 
-def _turn_angles(ring: _Ring, course_rad: float) -> np.ndarray:
+def _turn_angles(ring: Ring, course_rad: float) -> np.ndarray:
     """``|turn|`` (rad, in [0, pi]) from ``course_rad`` to each ring offset; 0 for the current node."""
     cos_t = (math.cos(course_rad) * ring.dn + math.sin(course_rad) * ring.de) / ring.safe_len
     np.maximum(cos_t, -1.0, out=cos_t)  # clip (cos_t is finite)
@@ -1313,3 +1204,29 @@ def _delta_u_rules(
         du = np.exp(lu_next - ref) - np.exp(lu_cur - ref)
         allowed = narrow_mask(allowed, du <= du[-1], "(5.6) delta U <= delta U(p_c)", notes)
     return allowed
+
+
+def _step_original(inp: PlannerInput, params: NavigationFunctionParams) -> PlannerStep:
+    return step(inp, params, Variant.ORIGINAL)
+
+
+def _step_colregs(inp: PlannerInput, params: NavigationFunctionParams) -> PlannerStep:
+    return step(inp, params, Variant.COLREGS)
+
+
+register(
+    Registration(
+        "nf", "nf", NavigationFunctionParams, "nf", _step_colregs, ("sf", "straight"), column="NF", order=0
+    )
+)
+register(
+    Registration(
+        "nf-original",
+        "nf",
+        NavigationFunctionParams,
+        "nf",
+        _step_original,
+        ("sf-original", "straight"),
+        order=2,
+    )
+)

@@ -131,7 +131,7 @@ admissible count and the masked ``argmin``) in the numba kernels of
 :mod:`~guidance_service.planners._sf_kernels`: as ~130 small numpy calls it cost ~0.5-1.5 us of
 call overhead each. The vortex choice, the COLREGs rules, the notes and the tie-breaking stay in
 Python, on plain floats: one pass over the encounters (``_encounter_pass``) selects those that
-can act for both the vortex choice (:func:`~guidance_service.planners.vortex._choice_list`) and
+can act for both the vortex choice (:func:`~guidance_service.planners.vortex.choice_list`) and
 the rules. The numpy functions here (:func:`build_field`, :func:`obstacle_stream`, ``_terms``,
 ``_blocked``, ``_flow``, ``_reach_keep``, :func:`_step_reference`) are the reference the kernels
 are tested against (``tests/test_sf_kernels.py``); a daemon calls
@@ -154,7 +154,8 @@ from guidance_service.params.schema import ParamError, field_spec
 from guidance_service.planners import _sf_kernels as _k
 from guidance_service.planners.base import PlannerInput, PlannerStep, Variant, encounter_states
 from guidance_service.planners.colregs_filter import acted_on, no_port_turn, within_course
-from guidance_service.planners.vortex import _choice_list, _strength_pairs, vortex_strengths
+from guidance_service.planners.registry import Registration, register
+from guidance_service.planners.vortex import choice_list, strength_pairs, vortex_strengths
 from guidance_service.world import Obstacle, OwnShip, Workspace
 from guidance_service.world.obstacles import ObstacleArrays, ObstacleState, obstacle_values
 
@@ -610,8 +611,8 @@ def _encounter_pass(
     and ``(active, giving_way)`` of :func:`_active_encounters` (with ``rules``, else empty).
 
     Only encounters with a role or a risk can act. The vortex of a kept obstacle is chosen from
-    its last encounter (the by-id look-up of :func:`_strength_pairs`; ids are unique in valid
-    input), in obstacle order, by :func:`~guidance_service.planners.vortex._choice_list`; a
+    its last encounter (the by-id look-up of :func:`strength_pairs`; ids are unique in valid
+    input), in obstacle order, by :func:`~guidance_service.planners.vortex.choice_list`; a
     note per non-zero strength.
     """
     encounters = inp.encounters
@@ -664,7 +665,7 @@ def _encounter_pass(
         items.sort(key=_first)
         if last is not None and len({it[0] for it in items}) < len(items):  # one object listed twice
             items = [it for j, it in enumerate(items) if not j or it[0] != items[j - 1][0]]
-    choices = _choice_list(
+    choices = choice_list(
         inp.own, course, [it[3] for it in items], [it[4] for it in items], [it[2] for it in items],
         params, inp.target, sink,
     )  # fmt: skip
@@ -691,10 +692,10 @@ def _strengths_for(
     encounters = inp.encounters
     index = inp.encounter_index
     if not params.vortex and len(index) == len(encounters) and isinstance(obstacles, ObstacleArrays):
-        # through encounter_index (the by-id look-up of _strength_pairs, ids being unique in
+        # through encounter_index (the by-id look-up of strength_pairs, ids being unique in
         # valid input): only obstacles with an encounter with a role or risk can have C_vi != 0
         return _encounter_pass(inp, params, keep, sink, inp.own.course_rad, True, False)[:2]
-    choices = _strength_pairs(inp.own, obstacles, inp.encounters, params, inp.target, sink, idx)
+    choices = strength_pairs(inp.own, obstacles, inp.encounters, params, inp.target, sink, idx)
     cv = np.array([c for c, _ in choices], dtype=float)
     ids = obstacles.ids if isinstance(obstacles, ObstacleArrays) else None
     notes = tuple(
@@ -1214,3 +1215,23 @@ def strengths(
         return (0.0,) * len(obstacles)
     sink = params.sink_at(math.hypot(own.north_m - target[0], own.east_m - target[1]))
     return tuple(c.strength for c in vortex_strengths(own, obstacles, encounters, params, target, sink))
+
+
+def _step_original(inp: PlannerInput, params: StreamFunctionParams) -> PlannerStep:
+    return step(inp, params, Variant.ORIGINAL)
+
+
+def _step_colregs(inp: PlannerInput, params: StreamFunctionParams) -> PlannerStep:
+    return step(inp, params, Variant.COLREGS)
+
+
+register(
+    Registration(
+        "sf", "sf", StreamFunctionParams, "sf", _step_colregs, ("nf", "straight"), column="SF", order=1
+    )
+)
+register(
+    Registration(
+        "sf-original", "sf", StreamFunctionParams, "sf", _step_original, ("nf-original", "straight"), order=3
+    )
+)

@@ -233,7 +233,7 @@ def _choice(
     return sign * mag, "astern"
 
 
-def _choice_list(
+def choice_list(
     own: OwnShip,
     course: float,
     states: Sequence[ObstacleState],
@@ -338,11 +338,11 @@ def vortex_strengths(
     """
     return tuple(
         VortexChoice(c, why)
-        for c, why in _strength_pairs(own, obstacles, encounters, params, target, sink, indices)
+        for c, why in strength_pairs(own, obstacles, encounters, params, target, sink, indices)
     )
 
 
-def _strength_pairs(
+def strength_pairs(
     own: OwnShip,
     obstacles: Sequence[Obstacle],
     encounters: dict[str, Encounter] | Sequence[Encounter],
@@ -369,7 +369,7 @@ def _strength_pairs(
         states.append(state)
         encs.append(get(oid))
     speeds = [math.hypot(s[2], s[3]) for s in states]
-    chosen = _choice_list(own, own.course_rad, states, speeds, encs, params, target, sink)
+    chosen = choice_list(own, own.course_rad, states, speeds, encs, params, target, sink)
     if not n_over:
         return chosen
     it = iter(chosen)

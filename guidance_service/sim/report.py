@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from guidance_service.planners import registry
 from guidance_service.sim.records import CSV_COLUMNS, record_row
 from guidance_service.sim.scenario_run import ScenarioRun
 
@@ -64,15 +65,18 @@ def markdown_report(summaries: Sequence[Mapping[str, Any]]) -> str:
     methods = list(dict.fromkeys(s["method"] for s in summaries))
     by = {(s["scenario"], s["method"]): s for s in summaries}
     lines = ["# Scenario results", ""]
-    if "nf" in methods and "sf" in methods:
+    columns = [(name, label) for name, label in registry.table_columns() if name in methods]
+    if len(columns) == 2:
+        (na, ca), (nb, cb) = columns
         lines += [
             "Shaped like Table 7.5 of the thesis (path length = length of the planned Bézier path).",
             "",
-            "| Scenario | Path length NF (m) | Path length SF (m) | SF / NF | COLREGs NF | COLREGs SF |",
+            f"| Scenario | Path length {ca} (m) | Path length {cb} (m) | {cb} / {ca} "
+            f"| COLREGs {ca} | COLREGs {cb} |",
             "|---|---:|---:|---:|:---:|:---:|",
         ]
         for sc in scenarios:
-            a, b = by.get((sc, "nf")), by.get((sc, "sf"))
+            a, b = by.get((sc, na)), by.get((sc, nb))
             if a is None or b is None:
                 continue
             la, lb = a["path_length_m"] or 0.0, b["path_length_m"] or 0.0
@@ -154,10 +158,11 @@ def _field_at(run: ScenarioRun, t_s: float) -> tuple[np.ndarray, np.ndarray, np.
     east = ws.east_min_m + np.arange(ws.cells[1] + 1) * ws.d_y
     obstacles = run.scenario.obstacles_at(t_s)
     target = run.scenario.own.target_m
-    if gp.planner == "nf":
-        u = nf.potential_grid(north[:, None], east[None, :], target, obstacles, ws, gp.nf)
+    own = gp.planner_params
+    if isinstance(own, nf.NavigationFunctionParams):
+        u = nf.potential_grid(north[:, None], east[None, :], target, obstacles, ws, own)
         return north, east, np.broadcast_to(u, (north.size, east.size)), "potential U (5.1)"
-    psi = sf.stream_grid(ws, target, obstacles, gp.sf)
+    psi = sf.stream_grid(ws, target, obstacles, own)
     return north, east, psi, "stream function (5.21), no vortices"
 
 

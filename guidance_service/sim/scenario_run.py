@@ -35,8 +35,7 @@ from guidance_service.guidance import stepwise
 from guidance_service.guidance.stepwise import GuidanceParams, GuidanceState
 from guidance_service.models.cse1 import CSE1_MODEL, VesselState
 from guidance_service.params.schema import from_mapping, to_mapping
-from guidance_service.planners.navigation_function import NavigationFunctionParams
-from guidance_service.planners.stream_function import StreamFunctionParams
+from guidance_service.planners import registry
 from guidance_service.sim.closed_loop import FollowParams, StepRecord, closed_loop_step
 from guidance_service.sim.scenario import Scenario
 from guidance_service.world import OwnShip
@@ -76,11 +75,12 @@ def guidance_params_for(
 ) -> GuidanceParams:
     """Guidance parameters for a scenario: defaults (or ``base``) with its ``[planner.*]`` overrides."""
     g = base if base is not None else GuidanceParams()
-    nf_over = scenario.planner.get("nf", {})
-    sf_over = scenario.planner.get("sf", {})
-    nf = from_mapping(NavigationFunctionParams, {**to_mapping(g.nf), **nf_over}, "planner.nf")
-    sf = from_mapping(StreamFunctionParams, {**to_mapping(g.sf), **sf_over}, "planner.sf")
-    g = replace(g, method=method, speed_mps=scenario.own.speed_mps, nf=nf, sf=sf)
+    planners = {}
+    for key in registry.params_keys():  # [planner.<key>] over GuidanceParams.<key>
+        own = getattr(g, key)
+        over = scenario.planner.get(key, {})
+        planners[key] = from_mapping(type(own), {**to_mapping(own), **over}, f"planner.{key}")
+    g = replace(g, method=method, speed_mps=scenario.own.speed_mps, **planners)
     g.validate()
     return g
 
@@ -103,7 +103,7 @@ def run_scenario(
     progress: Callable[[float, VesselState], None] | None = None,
     progress_interval_s: float = 20.0,
 ) -> ScenarioRun:
-    """Run ``scenario`` with ``method`` (``nf``, ``sf``, ``nf-original`` or ``sf-original``)."""
+    """Run ``scenario`` with ``method`` (a planner of :func:`~guidance_service.planners.registry.methods`)."""
     gp = guidance_params_for(scenario, method, guidance)
     fp = follow if follow is not None else FollowParams()
     ctrl = replace(fp.control, speed_mps=scenario.own.speed_mps)

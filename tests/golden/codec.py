@@ -56,8 +56,8 @@ def encode_call(
     if isinstance(obs, ObstacleArrays):
         obstacles = {"arrays": True, "ids": list(obs.ids), "values": obs.values.tolist()}
     else:
-        obstacles = {"arrays": False, "ids": [o.id for o in obs], "values": [
-            [o.north_m, o.east_m, o.velocity_north_mps, o.velocity_east_mps, o.radius_m] for o in obs]}  # fmt: skip
+        rows = [[o.north_m, o.east_m, o.velocity_north_mps, o.velocity_east_mps, o.radius_m] for o in obs]
+        obstacles = {"arrays": False, "ids": [o.id for o in obs], "values": rows}
     ws = inp.workspace
     own = inp.own
     return {

@@ -50,9 +50,9 @@ def select(calls: list[dict], max_calls: int) -> list[dict]:
 
 def record(out: Path, max_calls: int) -> int:
     from guidance_service import planners
-    from guidance_service.planners.base import Variant
     from guidance_service.planners import navigation_function as nf_mod
     from guidance_service.planners import stream_function as sf_mod
+    from guidance_service.planners.base import Variant
     from guidance_service.sim.scenario import load_scenario
     from guidance_service.sim.scenario_run import run_scenario
 
@@ -87,9 +87,9 @@ def record(out: Path, max_calls: int) -> int:
                 path = out / f"{sc.name}__{m}.json.gz"
                 with gzip.open(path, "wt", encoding="utf-8", compresslevel=9) as fh:
                     json.dump(doc, fh, separators=(",", ":"))
-                total += len(doc["calls"])
-                print(f"{sc.name:<26} {m:<12} {len(calls):5d} calls, {len(doc['calls'])} kept", file=sys.stderr,
-                      flush=True)  # fmt: skip
+                kept = len(doc["calls"])
+                total += kept
+                print(f"{sc.name:<26} {m:<12} {len(calls):5d} calls, {kept} kept", file=sys.stderr)
     finally:
         nf_mod.step, sf_mod.step = nf_step, sf_step
     print(f"{total} calls kept under {out}", file=sys.stderr)

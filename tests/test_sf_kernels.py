@@ -15,6 +15,7 @@ from guidance_service.planners import stream_function as sf
 from guidance_service.planners.base import PlannerInput, Variant
 from guidance_service.world import Obstacle, OwnShip, Workspace
 from guidance_service.world.obstacles import ObstacleArrays
+from tests.oracles import sf_reference
 
 WS = Workspace()
 P = sf.StreamFunctionParams()
@@ -67,7 +68,7 @@ def _kernel_arrays(inp: PlannerInput, params: sf.StreamFunctionParams, cv: np.nd
 
 
 def _reference_arrays(inp: PlannerInput, params: sf.StreamFunctionParams, cv: np.ndarray):
-    """The same quantities from the numpy functions (the body of ``_step_reference``)."""
+    """The same quantities from the numpy functions (the body of ``sf_reference.step_reference``)."""
     xc, yc = inp.current_waypoint
     ws = inp.workspace
     n_r = params.n_r
@@ -93,7 +94,7 @@ def _reference_arrays(inp: PlannerInput, params: sf.StreamFunctionParams, cv: np
     n_obs = len(inp.obstacles)
     arr = sf.obstacle_arrays(inp.obstacles) if n_obs else np.zeros((0, 5))
     if params.prune and n_obs > sf._PRUNE_MIN:
-        keep = sf._reach_keep(arr, zc, params, n_r * math.hypot(dx, dy) + abs(zc - z_node), t_max)
+        keep = sf_reference.reach_keep(arr, zc, params, n_r * math.hypot(dx, dy) + abs(zc - z_node), t_max)
     else:
         keep = np.arange(n_obs)
     sink = params.sink_at(abs(zc - zt))
@@ -105,7 +106,9 @@ def _reference_arrays(inp: PlannerInput, params: sf.StreamFunctionParams, cv: np
         psi = terms.sum(axis=1)
         d_psi += psi[:-1]
         d_psi -= psi[-1]
-        blocked = sf._blocked(step_vec, t_w, field, d[-1], r2[-1], r2[:-1], 0.0, t_max, dt_s, delay)
+        blocked = sf_reference.blocked_candidates(
+            step_vec, t_w, field, d[-1], r2[-1], r2[:-1], 0.0, t_max, dt_s, delay
+        )
         inv, r2c = e[-1].conj(), r2[-1]
     else:
         field = sf.build_field((), inp.target, (), params, None, np.zeros((0, 5)))
@@ -205,7 +208,7 @@ def test_step_equals_reference_step(seed, n, dt):
     for obstacles in (obs, ObstacleArrays.predicted_from(obs, 0.0) if n else obs):
         inp = PlannerInput(WS, own, (xc, yc), (-8.0, 0.5), obstacles, encs, 0.0, dt)
         for variant in (Variant.COLREGS, Variant.ORIGINAL):
-            got, want = sf.step(inp, P, variant), sf._step_reference(inp, P, variant)
+            got, want = sf.step(inp, P, variant), sf_reference.step_reference(inp, P, variant)
             assert got.next_waypoint == want.next_waypoint
             assert (got.reached, got.candidates, got.stuck, got.notes) == (
                 want.reached,
@@ -216,11 +219,61 @@ def test_step_equals_reference_step(seed, n, dt):
             assert got.cost == want.cost or math.isclose(got.cost, want.cost, rel_tol=RTOL)
 
 
+@settings(max_examples=80, deadline=None)
+@given(
+    seed=st.integers(0, 2**31),
+    n=st.sampled_from([1, 2, 5, 20]),
+    static=st.booleans(),
+    dt=st.sampled_from([0.0, 0.5, 5.0]),
+    clearance=st.sampled_from([0.0, 0.3]),
+    dynamic=st.booleans(),
+)
+def test_target_within_the_ring_equals_reference_step(seed, n, static, dt, clearance, dynamic):
+    """(5.27) in the kernel (``segment_blocked``): the target taken or held as the numpy step does,
+    with obstacles scattered about the segment to the target (some blocking it)."""
+    rng = np.random.default_rng(seed)
+    target = (float(rng.uniform(-8.0, 8.0)), float(rng.uniform(-8.0, 8.0)))
+    cur = (target[0] + float(rng.uniform(-0.95, 0.95)), target[1] + float(rng.uniform(-0.95, 0.95)))
+    mid = (0.5 * (target[0] + cur[0]), 0.5 * (target[1] + cur[1]))
+    obs = tuple(
+        dataclasses.replace(o, north_m=o.north_m + mid[0], east_m=o.east_m + mid[1])
+        for o in _obstacles(rng, n, 1.5, static)
+    )
+    course = float(rng.uniform(-math.pi, math.pi))
+    own = OwnShip(*cur, course, 0.2 * math.cos(course), 0.2 * math.sin(course))
+    params = dataclasses.replace(P, clearance_m=clearance, dynamic_component=dynamic)
+    outcomes = set()
+    for obstacles in (obs, ObstacleArrays.predicted_from(obs, 0.0)):
+        inp = PlannerInput(WS, own, cur, target, obstacles, (), 0.0, dt)
+        for variant in (Variant.COLREGS, Variant.ORIGINAL):
+            got, want = sf.step(inp, params, variant), sf_reference.step_reference(inp, params, variant)
+            assert got == want
+            outcomes.add(got.reached)
+    assert len(outcomes) == 1
+
+
+def test_target_within_the_ring_is_held_when_an_obstacle_sits_on_the_segment():
+    inp = PlannerInput(
+        WS, OwnShip(0.0, 0.0, 0.0), (0.0, 0.0), (0.8, 0.0), (Obstacle("o", 0.4, 0.0, 0.0, 0.0, 0.2),)
+    )
+    got = sf.step(inp, P)
+    assert got == sf_reference.step_reference(inp, P)
+    assert (got.next_waypoint, got.reached, got.stuck, got.notes) == (
+        (0.0, 0.0),
+        False,
+        True,
+        ("(5.27): target blocked",),
+    )
+    clear = dataclasses.replace(inp, obstacles=(Obstacle("o", 0.4, 0.8, 0.0, 0.0, 0.2),))
+    assert sf.step(clear, P).reached and sf.step(clear, P).next_waypoint == (0.8, 0.0)
+
+
 def test_warm_up_compiles_one_signature():
     k.warm_up()
     assert len(k.prepare.signatures) == 1
     assert len(k.evaluate.signatures) == 1
     assert len(k.choose.signatures) == 1
+    assert len(k.segment_blocked.signatures) == 1
 
 
 @settings(max_examples=30, deadline=None)

@@ -28,6 +28,7 @@ from guidance_service.planners.stream_function import (
 )
 from guidance_service.planners.vortex import astern_sign, choose_vortex, starboard_sign, vortex_strengths
 from guidance_service.world import Obstacle, OwnShip, Workspace
+from tests.oracles import sf_reference
 
 WS = Workspace()  # 20 m basin, 100 x 100 cells, d = 0.2 m
 P = StreamFunctionParams()
@@ -844,7 +845,6 @@ def test_step_one_encounter_pass_equals_the_by_id_path(seed, n, dup):
     """step with ObstacleArrays and encounter_index (one pass for the vortex choice and the
     COLREGs rules) equals the by-id path (_strengths_for / _colregs_rules), also with an
     obstacle listed in two encounters (the last one counts for the vortex)."""
-    from guidance_service.planners import stream_function as sf_module
     from guidance_service.world.obstacles import ObstacleArrays
 
     rng = np.random.default_rng(seed)
@@ -889,7 +889,7 @@ def test_step_one_encounter_pass_equals_the_by_id_path(seed, n, dup):
     for params in (P, dataclasses.replace(P, stand_on_half_angle_deg=30.0)):
         assert step(with_index, params) == step(by_id, params)
         got = step(with_index, params)
-        ref = sf_module._step_reference(with_index, params)
+        ref = sf_reference.step_reference(with_index, params)
         assert (got.next_waypoint, got.candidates, got.stuck, got.notes) == (
             ref.next_waypoint,
             ref.candidates,

@@ -10,7 +10,9 @@ one compiled loop per stage:
   differences (``_sink_difference``, ``_terms``), the blocked test (``_blocked``), the cost,
   the flow at the current waypoint (``_flow``) and the downstream filter;
 * :func:`choose`: the number of admissible candidates and the cheapest of them (``np.argmin``
-  with the others at ``inf``), after the COLREGs rules.
+  with the others at ``inf``), after the COLREGs rules;
+* :func:`segment_blocked`: the swept check of the straight segment to the target when it is
+  within the ring (5.27).
 
 The numpy functions of :mod:`~guidance_service.planners.stream_function` are the reference:
 the kernels repeat their operations in the same order (complex products and quotients written
@@ -573,6 +575,58 @@ def evaluate(
 
 
 @_jit
+def segment_blocked(
+    arr: np.ndarray,
+    zc_n: float,
+    zc_e: float,
+    s_n: float,
+    s_e: float,
+    v_impl: float,
+    clearance: float,
+    dynamic: bool,
+) -> bool:
+    """Whether the straight segment ``(s_n, s_e)`` from ``zc``, sailed at ``v_impl``, comes within
+    the keep-out radius ``r + clearance`` of an obstacle of ``arr`` moving at constant velocity
+    (check (i) of ``_blocked`` for one segment: no turn, no predicted or circle check; the
+    target check of (5.27))."""
+    n = arr.shape[0]
+    moving = False
+    if dynamic:
+        for i in range(n):
+            if arr[i, 2] != 0.0 or arr[i, 3] != 0.0:
+                moving = True
+    t_seg = _cabs(s_n, s_e) / v_impl
+    for i in range(n):
+        rad = arr[i, 4]
+        if clearance == 0.0:
+            k2 = rad * rad
+        else:
+            rc = rad + clearance
+            k2 = rc * rc
+        d0n = zc_n - arr[i, 0]
+        d0e = zc_e - arr[i, 1]
+        if moving:
+            xn, xe = _cmul(arr[i, 2], arr[i, 3], t_seg, 0.0)
+            wn = s_n - xn
+            we = s_e - xe
+        else:
+            wn = s_n
+            we = s_e
+        ww = _abs2(wn, we)
+        if not (ww >= _TINY) and ww == ww:
+            ww = _TINY
+        s = _cmul(wn, we, d0n, -d0e)[0] / ww
+        if not (s <= 0.0) and s == s:
+            s = 0.0
+        if not (s >= -1.0) and s == s:
+            s = -1.0
+        xn, xe = _cmul(wn, we, s, 0.0)
+        if _abs2(d0n - xn, d0e - xe) < k2:
+            return True
+    return False
+
+
+@_jit
 def choose(cost: np.ndarray, adm: np.ndarray) -> tuple[int, int]:
     """``(k, n_adm)``: ``np.argmin`` of ``cost`` with the inadmissible candidates at ``inf`` (the
     first of equal minima, the first NaN if there is one; 0 if none is admissible) and the
@@ -620,3 +674,4 @@ def warm_up() -> None:
         1.96, 49.0, 0.3, True, True, True, 1.0, 0.2, 0.1, 0.05, True,
     )  # fmt: skip
     choose(cost, adm)
+    segment_blocked(arr, 0.0, 0.0, 1.0, 0.5, 1.0, 0.3, True)

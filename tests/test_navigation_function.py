@@ -35,6 +35,7 @@ from guidance_service.planners.navigation_function import (
 )
 from guidance_service.sim.scenario import validate_planner_overrides
 from guidance_service.world import Obstacle, OwnShip, Workspace
+from tests.oracles import nf_reference
 
 WS = Workspace()  # 20 m x 20 m, 100 x 100 cells (Table 7.2)
 BIG = Workspace(size_m=(40.0, 40.0), cells=(200, 200))  # room for rotated scenes, same d = 0.2 m
@@ -820,7 +821,14 @@ def test_turning_clearance_equals_the_reference_check(k):
         d0_rows[:, :k] = d0[rows.index]
         with np.errstate(divide="ignore", invalid="ignore"):  # as in step (the node's row: 0 / 0)
             hit, conf = nf._clearance_turning(
-                *nf._row_tiles(rows, tau, p), turn[rows.index] / 0.25, d0_rows, near, qq, dt, 2.0, True
+                *nf_reference.row_tiles(rows, tau, p),
+                turn[rows.index] / 0.25,
+                d0_rows,
+                near,
+                qq,
+                dt,
+                2.0,
+                True,
             )
         assert np.array_equal(hit[:-1], ref_hit[rows.index][:-1])  # the node's own flag is not used
         assert np.array_equal(conf, ref_conf[rows.index])
@@ -850,9 +858,9 @@ def test_logs_in_place_by_runs_equal_the_logs_of_every_row():
     rng = np.random.default_rng(5)
     for min_step in (0, 2, 4, 5):
         rows = row_table(5, 0.2, 0.2, min_step)
-        d2 = rng.uniform(0.1, 100.0, (rows.ring.dn.shape[0], nf._MANY + 77))
+        d2 = rng.uniform(0.1, 100.0, (rows.ring.dn.shape[0], nf_reference.MANY + 77))
         want = np.log(d2).sum(axis=1)[rows.index]
-        assert np.array_equal(nf._log_sums(d2.copy(), rows), want)
+        assert np.array_equal(nf_reference.log_sums(d2.copy(), rows), want)
 
 
 def test_batched_colregs_rules_equal_the_single_rules():

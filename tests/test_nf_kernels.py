@@ -1,9 +1,10 @@
 """The compiled navigation-function step (guidance_service.planners._nf_kernels) against the numpy
-reference step (navigation_function._step_reference): floats to 1e-12 relative, flags, counts,
+reference step (tests/oracles/nf_reference.step_reference): floats to 1e-12 relative, flags, counts,
 notes and the chosen waypoint exactly."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -18,6 +19,7 @@ from guidance_service.planners._nf_rows import row_table
 from guidance_service.planners.base import PlannerInput, PlannerStep, Variant
 from guidance_service.world import Obstacle, OwnShip, Workspace
 from guidance_service.world.obstacles import ObstacleArrays
+from tests.oracles import nf_reference
 
 _WS = Workspace()
 _PARAMS = nf.NavigationFunctionParams()
@@ -37,7 +39,7 @@ def _both(
     dt = float(inp.step_dt_s)
     with np.errstate(divide="ignore", invalid="ignore"):
         got = nf._step_compiled(inp, params, variant, cur, tgt, dt)
-        want = nf._step_reference(inp, params, variant, cur, tgt, dt)
+        want = nf_reference.step_reference(inp, params, variant, cur, tgt, dt)
     return got, want
 
 
@@ -114,12 +116,56 @@ def test_edge_cases(variant: Variant) -> None:
             _assert_same(*_both(inp, _PARAMS, variant))
 
 
-def test_settings_other_than_default_use_the_reference() -> None:
-    inp = PlannerInput(_WS, OwnShip(0.0, 0.0, 0.3, 0.2, 0.0), (0.0, 0.0), (-8.0, 0.0),
-                       (Obstacle("a", 2.0, 0.5, 0.1, 0.0, 0.5),), step_dt_s=0.0)  # fmt: skip
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    n=st.sampled_from([0, 1, 2, 5, 17, 40]),
+    moving=st.booleans(),
+    variant=st.sampled_from([Variant.COLREGS, Variant.ORIGINAL]),
+    turn_rate=st.sampled_from([0.0, 0.25]),
+    swept=st.booleans(),
+    dt=st.sampled_from([0.0, 0.7, 5.0]),
+    near_target=st.booleans(),
+)
+def test_other_settings_in_the_kernels_equal_reference(
+    seed: int, n: int, moving: bool, variant: Variant, turn_rate: float, swept: bool, dt: float,
+    near_target: bool,
+) -> None:  # fmt: skip
+    """No turn delay (turn_rate 0 or step_dt 0), no swept check: the kernels give the oracle's step."""
+    rng = np.random.default_rng(seed)
+    cur = (float(rng.uniform(-9.5, 9.5)), float(rng.uniform(-9.5, 9.5)))
+    off = rng.uniform(-0.9, 0.9, 2) if near_target else rng.uniform(-9.5, 9.5, 2) - cur
+    tgt = (float(np.clip(cur[0] + off[0], -9.9, 9.9)), float(np.clip(cur[1] + off[1], -9.9, 9.9)))
+    obs = _scene(rng, n, 6.0, moving)
+    for j in range(min(3, n)):  # some obstacles close to the node
+        o = obs[j]
+        obs[j] = Obstacle(o.id, cur[0] + rng.uniform(-2.5, 2.5), cur[1] + rng.uniform(-2.5, 2.5),
+                          o.velocity_north_mps, o.velocity_east_mps, o.radius_m)  # fmt: skip
+    encs = tuple(
+        Encounter(o.id, *_KINDS[j % 4], "", Side.AHEAD, 3.0, 0.1 * (-1) ** j, 0.0, 0.0, 1.0, 5.0, True)
+        for j, o in enumerate(obs[: min(2, n)])
+    )
+    params = dataclasses.replace(_PARAMS, turn_rate_rps=turn_rate, swept_check=swept)
+    own = OwnShip(cur[0], cur[1], float(rng.uniform(-math.pi, math.pi)), 0.2, 0.0)
+    inp = PlannerInput(_WS, own, cur, tgt, tuple(obs), encs, 0.0, dt)
     with np.errstate(divide="ignore", invalid="ignore"):
-        want = nf._step_reference(inp, _PARAMS, Variant.COLREGS, (0.0, 0.0), (-8.0, 0.0), 0.0)
-    assert nf.step(inp, _PARAMS) == want  # dt = 0: the numpy step
+        want = nf_reference.step_reference(inp, params, variant, cur, tgt, dt)
+    _assert_same(nf.step(inp, params, variant), want)
+
+
+def test_no_swept_check_takes_a_leg_across_an_obstacle_the_arrival_check_allows() -> None:
+    # an obstacle between the node and the target: the swept check blocks the target, the
+    # arrival check alone takes it (both in the kernels, as the oracle)
+    inp = PlannerInput(_WS, OwnShip(0.0, 0.0, 0.0, 0.2, 0.0), (0.0, 0.0), (0.8, 0.0),
+                       (Obstacle("a", 0.4, 0.0, 0.0, 0.0, 0.1),), step_dt_s=5.0)  # fmt: skip
+    for swept, reached in ((True, False), (False, True)):
+        params = dataclasses.replace(_PARAMS, swept_check=swept, clearance_m=0.0)
+        got = nf.step(inp, params)
+        assert got.reached is reached
+        with np.errstate(divide="ignore", invalid="ignore"):
+            _assert_same(
+                got, nf_reference.step_reference(inp, params, Variant.COLREGS, (0.0, 0.0), (0.8, 0.0), 5.0)
+            )
 
 
 @settings(max_examples=40, deadline=None)
@@ -139,7 +185,7 @@ def test_log_u_equals_reference_potential(seed: int, n: int) -> None:
     rel[:2, n + 1] = rng.uniform(-1.0, 1.0, 2)  # workspace centre
     r0 = 15.0
     sq, *_ = nfk.prepare(ring.feat, rows.index, ring.di, ring.dj, rel, 50, 50, 100, 100, 1.0, 0.0, 1.0,
-                         0.1, 0.25, 0.5, 2.0, True, 1.5, 5.0, ring.reach_m, r0, True)  # fmt: skip
+                         0.1, 0.25, 0.5, 2.0, True, 1.5, 5.0, ring.reach_m, r0, True, True, True)  # fmt: skip
     np.log(sq, out=sq)
     lu = nfk.log_u(sq, n, np.empty(sq.shape[0]), True, 1.6)
     want = nf._log_u(rows.dn, rows.de, tuple(rel[:2, n]), rel[0, :n], rel[1, :n], rel[4, :n] ** 2,

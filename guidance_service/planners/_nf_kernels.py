@@ -89,6 +89,8 @@ def prepare(
     reach: float,
     r0: float,
     has_r0: bool,
+    delayed: bool,
+    swept: bool,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool, bool]:
     """The rows' checks and squared distances for one step (``_step_reference`` up to the logs).
 
@@ -99,7 +101,11 @@ def prepare(
     the obstacles and the target, and in the last column ``max(r0^2 - |c - p|^2, 0)`` (1 without
     ``r0``: ``log`` gives 0); ``free`` (in the grid and not blocked; the node row False); the
     rows' conflict flags (all False without ``conflict``), ``|turn|``, ``|p - p_t|``, whether
-    the node is inside an obstacle and whether any row is in conflict."""
+    the node is inside an obstacle and whether any row is in conflict.
+
+    ``delayed`` (``turn_rate > 0`` and ``tau > 0``): own ship first turns for ``|turn| /
+    turn_rate``, else it runs at once; ``swept``: the segment is checked (with the turn), else
+    only the arrival point (``_clearance_delayed`` / ``_clearance`` of the oracle)."""
     m1 = index.shape[0]
     n = rel.shape[1] - 2
     w = n + 2
@@ -200,7 +206,7 @@ def prepare(
         on = feat[r, 0]
         oe = feat[r, 1]
         run = tau * feat[r, 6]
-        dl = turn[i] / turn_rate
+        dl = turn[i] / turn_rate if delayed else 0.0
         hit = False
         conf = False
         for t in range(k):
@@ -216,20 +222,21 @@ def prepare(
             pe = ve * dl + qe
             en = on - vn * run
             ee = oe - ve * run
-            e2 = en * en + ee * ee
-            num = pn * en + pe * ee
-            s = num / e2 if e2 > 0.0 else 0.0
-            s = max(s, 0.0)
-            s = min(s, 1.0)
-            an = pn - en * s
-            ae = pe - ee * s
-            m2 = an * an + ae * ae
-            if not clear:
-                t1 = min(tcp[t], dl)
-                yn = t1 * vn + qn
-                ye = t1 * ve + qe
-                m2 = min(yn * yn + ye * ye, m2)
-            if inside[t]:
+            if swept and not inside[t]:
+                e2 = en * en + ee * ee
+                num = pn * en + pe * ee
+                s = num / e2 if e2 > 0.0 else 0.0
+                s = max(s, 0.0)
+                s = min(s, 1.0)
+                an = pn - en * s
+                ae = pe - ee * s
+                m2 = an * an + ae * ae
+                if not clear and delayed:
+                    t1 = min(tcp[t], dl)
+                    yn = t1 * vn + qn
+                    ye = t1 * ve + qe
+                    m2 = min(yn * yn + ye * ye, m2)
+            else:  # the arrival point only (no swept check, or the node inside the obstacle)
                 an = pn - en
                 ae = pe - ee
                 m2 = an * an + ae * ae
@@ -359,7 +366,7 @@ def warm_up() -> None:
                     [0.0, -0.1, 0.0, 0.0], [0.5, 0.0, 0.0, 0.0]])  # fmt: skip
     sq, free, _conflict, turn, dist_t, _inside, _any = prepare(
         ring.feat, rows.index, ring.di, ring.dj, rel, 1, 1, 2, 2, 1.0, 0.0, 1.0, 0.5, 0.25, 0.5,
-        2.0, True, 1.5, 5.0, 1.5, 10.0, True,
+        2.0, True, 1.5, 5.0, 1.5, 10.0, True, True, True,
     )  # fmt: skip
     np.log(sq, out=sq)
     base = np.empty(sq.shape[0])

@@ -114,7 +114,6 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 
@@ -126,7 +125,6 @@ from guidance_service.planners.base import PlannerInput, PlannerStep, Variant, e
 from guidance_service.planners.colregs_filter import (
     ColregsFilterParams,
     acted_on,
-    acted_on_positions,
     bits_mask,
     colregs_filter_bits,
     mask_bits,
@@ -492,25 +490,6 @@ def _motion_columns(near: np.ndarray, dt: float, tau: float) -> np.ndarray:
     )
 
 
-#: from this many obstacles on, the step's logs are taken in place in the matrix product
-_MANY = 128
-
-
-def _log_sums(d2: np.ndarray, rows: Rows) -> np.ndarray:
-    """``sum_i log d2[r, i]`` for the ring rows ``r`` of ``rows.index``, the log taken in place on
-    ``d2`` (ring rows x points; the squared distances are not needed any more). With few points
-    every ring row is taken (one call); with many only the runs of rows evaluated, and no second
-    (rows x points) array: a large temporary leaves the next step's matrix product writing to
-    memory out of cache, which costs more than the logs saved."""
-    if d2.shape[1] < _MANY or len(rows.runs) == 1:
-        return np.log(d2, out=d2).sum(axis=1)[rows.index]
-    sums = np.empty(d2.shape[0])
-    for a, b in rows.runs:
-        part = d2[a:b]
-        np.log(part, out=part).sum(axis=1, out=sums[a:b])
-    return sums[rows.index]
-
-
 #: up to this many near obstacles the per-obstacle table of :func:`_clearance_turning` is built
 #: from Python floats (fewer numpy calls); numpy beyond (the same values)
 _FEW_NEAR = 16
@@ -535,15 +514,9 @@ def _any_rows(flags: np.ndarray, m: int, p: int) -> np.ndarray:
     return flags.view(np.uint64).reshape(m, p >> 3).any(axis=1)
 
 
-@lru_cache(maxsize=64)
-def _row_tiles(rows: Rows, tau: float, p: int) -> tuple[np.ndarray, np.ndarray]:
-    """The ring rows' offsets ``(2, M p)`` and run times ``tau |offset|`` (twice, ``(2, M p)``),
-    each repeated ``p`` times (the flat layout of :func:`_clearance_turning`; read-only)."""
-    return _tiles(rows.dn, rows.de, tau * rows.length, p)
-
-
 def _tiles(on: np.ndarray, oe: np.ndarray, run: np.ndarray, p: int) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`_row_tiles` for any rows."""
+    """Offsets ``(2, M p)`` and run times ``(2, M p)`` of ``M`` rows, each repeated ``p`` times
+    (the flat layout of :func:`_clearance_turning`; read-only)."""
     out = np.array([on, oe, run, run]).repeat(p, axis=1)
     out.flags.writeable = False
     return out[0:2], out[2:4]
@@ -608,7 +581,7 @@ def _clearance_turning(
     node_last: bool = False,
 ) -> tuple[np.ndarray, np.ndarray | None]:
     """:func:`_clearance_delayed` with ``swept`` for ``M`` rows given by their offsets and run
-    times ``tau |offset|`` (``o2``, ``run2``: :func:`_row_tiles`) and turn delays ``delay_s``;
+    times ``tau |offset|`` (``o2``, ``run2``: :func:`_tiles`) and turn delays ``delay_s``;
     ``d0`` are the rows' squared distances to the obstacles ``near`` now, ``(M, P)`` with ``P =
     _width(K)`` (any finite values past the ``K`` obstacles).
 
@@ -792,9 +765,7 @@ def step(
     if not (math.isfinite(dt) and dt >= 0.0):
         raise ValueError(f"step_dt_s must be finite and >= 0, got {inp.step_dt_s!r}")
     with np.errstate(divide="ignore", invalid="ignore"):
-        if params.turn_rate_rps > 0.0 and params.swept_check and dt > 0.0:  # the default settings
-            return _step_compiled(inp, params, variant, cur, target, dt)
-        return _step_reference(inp, params, variant, cur, target, dt)
+        return _step_compiled(inp, params, variant, cur, target, dt)
 
 
 def _frame(
@@ -807,6 +778,49 @@ def _frame(
     dy = size[1] / cells[1]
     i0, j0, pc_n, pc_e = ws.snap(*cur)
     return dx, dy, i0, j0, (pc_n, pc_e), row_table(params.n_r, dx, dy, params.min_step_cells)
+
+
+def _target_blocked(
+    rel: np.ndarray,
+    n_obs: int,
+    tn: float,
+    te: float,
+    course: float,
+    dt: float,
+    tau: float,
+    delayed: bool,
+    horizon: float,
+    reach_m: float,
+    params: NavigationFunctionParams,
+) -> bool:
+    """Whether the leg to the target (offset ``(tn, te)`` from the node) fails the candidate checks
+    of step 2 (the same checks as a ring row: :func:`_clearance_turning`, :func:`_clearance_delayed`
+    or :func:`_clearance` for the settings)."""
+    obs = rel[:, :n_obs]
+    radius = obs[4]
+    radius[radius <= 0.0] = params.obstacle_radius_m
+    cols = _distance_columns(rel[0], rel[1])
+    q2 = cols[2, :n_obs]
+    near = _near(obs, q2, params, reach_m, horizon) if n_obs else np.empty(0, dtype=np.intp)
+    k = near.shape[0]
+    near_obs = obs[:, near]
+    if params.clearance_m > 0.0:
+        near_obs[4] += params.clearance_m
+    t_ring = single_ring(tn, te)
+    t_d0 = t_ring.feat4 @ cols[:, near]
+    swept = params.swept_check
+    if delayed and swept and k:
+        t_delay = _turn_angles(t_ring, course) / params.turn_rate_rps
+        t_pad = np.zeros((1, _width(k)))
+        t_pad[:, :k] = t_d0
+        t_o2, t_run2 = _tiles(t_ring.dn, t_ring.de, tau * t_ring.feat[:, 6], t_pad.shape[1])
+        blocked, _ = _clearance_turning(t_o2, t_run2, t_delay, t_pad, near_obs, q2[near], dt, None)
+    elif delayed:
+        t_delay = _turn_angles(t_ring, course) / params.turn_rate_rps
+        blocked, _ = _clearance_delayed(t_ring, t_delay, t_d0, near_obs, q2[near], dt, tau, swept, None)
+    else:
+        blocked, _ = _clearance(t_ring, t_d0, near_obs, q2[near], dt, tau, swept, None)
+    return bool(blocked[0])
 
 
 def _step_compiled(
@@ -834,32 +848,10 @@ def _step_compiled(
     tn, te = float(rel[0, -2]), float(rel[1, -2])
     notes: list[str] = []
     course = inp.own.course_rad
-    if max(abs(tn) / dx, abs(te) / dy) <= n_r + 1e-9:  # the target within range: the reference check
-        obs = rel[:, :n_obs]
-        radius = obs[4]
-        radius[radius <= 0.0] = params.obstacle_radius_m
-        cols = _distance_columns(rel[0], rel[1])
-        q2 = cols[2, :n_obs]
-        if n_obs:
-            near = _near(obs, q2, params, ring.reach_m, max(dt, ring.reach_m * tau + (
-                math.pi / params.turn_rate_rps)))  # fmt: skip
-        else:
-            near = np.empty(0, dtype=np.intp)
-        k = near.shape[0]
-        near_obs = obs[:, near]
-        if params.clearance_m > 0.0:
-            near_obs[4] += params.clearance_m
-        t_ring = single_ring(tn, te)
-        t_d0 = t_ring.feat4 @ cols[:, near]
-        t_delay = _turn_angles(t_ring, course) / params.turn_rate_rps
-        if k:
-            t_pad = np.zeros((1, _width(k)))
-            t_pad[:, :k] = t_d0
-            t_o2, t_run2 = _tiles(t_ring.dn, t_ring.de, tau * t_ring.feat[:, 6], t_pad.shape[1])
-            t_blocked, _ = _clearance_turning(t_o2, t_run2, t_delay, t_pad, near_obs, q2[near], dt, None)
-        else:
-            t_blocked, _ = _clearance_delayed(t_ring, t_delay, t_d0, near_obs, q2[near], dt, tau, True, None)
-        if not t_blocked[0]:
+    delayed = params.turn_rate_rps > 0.0 and tau > 0.0
+    horizon = max(dt, ring.reach_m * tau + (math.pi / params.turn_rate_rps if params.turn_rate_rps else 0.0))
+    if max(abs(tn) / dx, abs(te) / dy) <= n_r + 1e-9:  # the target within range: take it if clear
+        if not _target_blocked(rel, n_obs, tn, te, course, dt, tau, delayed, horizon, ring.reach_m, params):
             return PlannerStep(target, True, 0.0, 1, False, ("target within range",))
         notes.append("target within range but blocked")
     if params.boundary == "circumscribed":  # boundary_radius_m, inline
@@ -870,8 +862,8 @@ def _step_compiled(
     sq, free, in_conflict, turn, dist_t, pc_inside, any_conflict = _nfk.prepare(
         ring.feat, rows.index, ring.di, ring.dj, rel, i0, j0, nx, ny, math.cos(course), math.sin(course),
         dt, tau, params.turn_rate_rps, params.clearance_m, params.conflict_range_m, colregs,
-        params.obstacle_radius_m, max(dt, ring.reach_m * tau + math.pi / params.turn_rate_rps),
-        ring.reach_m, 0.0 if r0 is None else r0, r0 is not None,
+        params.obstacle_radius_m, horizon, ring.reach_m, 0.0 if r0 is None else r0, r0 is not None,
+        delayed, params.swept_check,
     )  # fmt: skip
     np.log(sq, out=sq)
     base = np.empty(m + 1)
@@ -897,7 +889,7 @@ def _step_compiled(
                     )  # fmt: skip
                     allowed = bits_mask(bits, m + 1)
                     notes.extend(rule_notes)
-        if any_conflict:
+        if any_conflict and dt > 0.0:
             sq_n, inside_n = _nfk.next_sq(ring.feat, rows.index, rel, dt, params.obstacle_radius_m)
             np.log(sq_n, out=sq_n)
             lu_next = _nfk.log_u(sq_n, n_obs, base, False, params.kappa)
@@ -1005,171 +997,6 @@ def _colregs_compiled(
             notes.append(f"{oid}: {names[code]} would remove all candidates, skipped")
         else:
             notes.append(f"{oid}: {names[code]} removed {value}")
-
-
-def _step_reference(
-    inp: PlannerInput,
-    params: NavigationFunctionParams,
-    variant: Variant,
-    cur: tuple[float, float],
-    target: tuple[float, float],
-    dt: float,
-) -> PlannerStep:
-    """The step in the frame of the current node ``p_c``. All squared distances of candidate
-    ``c = p_c + o`` to points ``q`` (obstacles, target, workspace centre, relative to ``p_c``) are
-    ``|o|^2 - 2 o.q + |q|^2``: one matrix product of the cached offset features with per-point
-    columns, instead of elementwise differences over candidates x obstacles.
-
-    Only the rows a step can choose are evaluated further (:func:`row_table`: Chebyshev distance
-    ``>= min_step_cells``, in row-major order, so ties still go to the first in row-major order)
-    and the current node (last): the other rows can never be allowed, so their checks, potential
-    and rules cannot change the choice, the counts or the notes."""
-    ws = inp.workspace
-    n_r = params.n_r
-    size, cells = ws.size_m, ws.cells
-    nx, ny = cells
-    dx, dy, i0, j0, pc, rows = _frame(ws, cur, params)
-    ring = rows.ring
-    m = rows.dn.shape[0] - 1  # rows 0..m-1: candidates; row m: the current node
-    if i0 < n_r or j0 < n_r or i0 + n_r > nx or j0 + n_r > ny:  # near the edge of the grid
-        ii = rows.di + i0
-        jj = rows.dj + j0
-        free = (ii >= 0) & (ii <= nx) & (jj >= 0) & (jj <= ny)
-    else:
-        free = np.ones(m + 1, dtype=bool)
-    # own ship runs a straight n_r-cell step in step_dt_s (speed n_r min(d_x, d_y) / step_dt_s)
-    tau = dt / (n_r * min(dx, dy))
-
-    rel = _relative_columns(inp.obstacles, pc, (target, ws.center_m))
-    n_obs = rel.shape[1] - 2
-    obs = rel[:, :n_obs]
-    radius = obs[4]
-    radius[radius <= 0.0] = params.obstacle_radius_m
-    # columns: obstacles now, target, workspace centre (relative to p_c)
-    cols = _distance_columns(rel[0], rel[1])
-    q2 = cols[2, :n_obs]
-    tn, te = float(rel[0, -2]), float(rel[1, -2])
-    r2 = radius * radius
-    pc_inside = np.count_nonzero(q2 <= r2) > 0
-    if n_obs:  # near obstacles: those that may reach a candidate's leg within the step
-        near = _near(obs, q2, params, ring.reach_m, max(dt, ring.reach_m * tau + (
-            math.pi / params.turn_rate_rps if params.turn_rate_rps else 0.0)))  # fmt: skip
-    else:
-        near = np.empty(0, dtype=np.intp)
-    k = near.shape[0]
-    course = inp.own.course_rad
-    delayed = params.turn_rate_rps > 0.0 and tau > 0.0
-    turning = delayed and params.swept_check  # the default: _clearance_turning
-    sq = ring.feat4 @ cols  # (ring rows, n_obs + 2) squared distances
-    in_conflict = np.zeros(m + 1, dtype=bool)
-    notes: list[str] = []
-    near_obs = obs[:, near]
-    if params.clearance_m > 0.0:  # keep-out circles r_i + clearance for the candidate checks
-        near_obs[4] += params.clearance_m
-    turn = _turn_angles(rows, course) if (delayed or params.turn_weight > 0.0) else None
-    if turning and k:  # near obstacles padded to _width(k) columns with a finite one (the target)
-        near_pad = near.tolist() + [n_obs] * (_width(k) - k)
-
-    if max(abs(tn) / dx, abs(te) / dy) <= n_r + 1e-9:  # the target within range: take it if clear
-        t_ring = single_ring(tn, te)
-        t_d0 = t_ring.feat4 @ cols[:, near]
-        if turning and k:
-            t_pad = np.zeros((1, len(near_pad)))
-            t_pad[:, :k] = t_d0
-            t_delay = _turn_angles(t_ring, course) / params.turn_rate_rps
-            t_o2, t_run2 = _tiles(t_ring.dn, t_ring.de, tau * t_ring.feat[:, 6], t_pad.shape[1])
-            t_blocked, _ = _clearance_turning(t_o2, t_run2, t_delay, t_pad, near_obs, q2[near], dt, None)
-        elif delayed:
-            t_delay = _turn_angles(t_ring, course) / params.turn_rate_rps
-            t_blocked, _ = _clearance_delayed(
-                t_ring, t_delay, t_d0, near_obs, q2[near], dt, tau, params.swept_check, None
-            )
-        else:
-            t_blocked, _ = _clearance(t_ring, t_d0, near_obs, q2[near], dt, tau, params.swept_check, None)
-        if not t_blocked[0]:
-            return PlannerStep(target, True, 0.0, 1, False, ("target within range",))
-        notes.append("target within range but blocked")
-    if k:
-        conflict_m = params.conflict_range_m if variant is Variant.COLREGS else None
-        if turning and turn is not None:  # a turn of |a| before the leg takes |a| / turn_rate
-            blocked, conflict = _clearance_turning(
-                *_row_tiles(rows, tau, len(near_pad)), turn / params.turn_rate_rps,
-                sq[rows.index[:, None], near_pad], near_obs, q2[near], dt, conflict_m, True,
-            )  # fmt: skip
-        else:  # the other settings: the reference checks over the whole ring, then the rows
-            if delayed:
-                blocked, conflict = _clearance_delayed(
-                    ring, _turn_angles(ring, course) / params.turn_rate_rps, sq[:, near], near_obs,
-                    q2[near], dt, tau, params.swept_check, conflict_m,
-                )  # fmt: skip
-            else:
-                blocked, conflict = _clearance(
-                    ring, sq[:, near], near_obs, q2[near], dt, tau, params.swept_check, conflict_m
-                )
-            blocked = blocked[rows.index]
-            if conflict is not None:
-                conflict = conflict[rows.index]
-        free &= ~blocked
-        if conflict is not None:
-            in_conflict = conflict
-    free[m] = False
-
-    # (5.1) at the current time for every row (rows inside obstacles are not free)
-    if n_obs < _MANY:  # the rows evaluated as one array (m + 1, n_obs + 2)
-        sq = sq.take(rows.index, axis=0)
-        g = sq[:, n_obs]
-        b0 = sq[:, n_obs + 1]
-    else:  # in place in the product (see _log_sums)
-        g = sq[rows.index, n_obs]
-        b0 = sq[rows.index, n_obs + 1]
-    lg = np.log(g)
-    if params.boundary == "circumscribed":  # boundary_radius_m, inline
-        r0 = 0.5 * math.hypot(size[0], size[1]) + math.hypot(dx, dy)
-    else:
-        r0 = boundary_radius_m(ws, params)
-    lb0 = np.log(np.maximum(r0 * r0 - b0, 0.0)) if r0 is not None else 0.0
-    klg = params.kappa * lg
-    d2 = sq[:, :n_obs]
-    sums = np.log(d2, out=d2).sum(axis=1) if n_obs < _MANY else _log_sums(d2, rows)
-    lu_cur = np.logaddexp(0.0, sums + (lb0 - klg)) / -params.kappa
-    if pc_inside:
-        lu_cur[m] = 0.0
-    f = np.exp(lu_cur) + params.gamma1 * np.sqrt(g)
-    f_pc = float(f[m])
-    free &= f == f  # never pick a NaN row (only reachable through rounding at a degenerate node)
-    if not np.count_nonzero(free):
-        return PlannerStep(pc, False, f_pc, 0, True, (*notes, "no collision-free candidate"))
-    stuck = bool(np.minimum.reduce(f[free]) >= f_pc)
-    allowed = free
-
-    if variant is Variant.COLREGS:
-        if inp.encounters:
-            obstacles = inp.obstacles
-            if len(inp.encounter_index) == len(inp.encounters) and isinstance(obstacles, ObstacleArrays):
-                active, positions = acted_on_positions(inp.encounters, inp.encounter_index)
-                states = obstacles.states(positions)
-            else:
-                active, states = encounter_states(inp, acted_on)
-            if active:
-                bits, rule_notes = colregs_filter_bits(
-                    pc, rows.dn, rows.de, course, active, states, dt, params.colregs, mask_bits(allowed),
-                    ring.reach_sq_m,
-                )  # fmt: skip
-                allowed = bits_mask(bits, m + 1)
-                notes.extend(rule_notes)
-        if dt > 0.0 and np.count_nonzero(in_conflict):
-            cols_n = _distance_columns(obs[0] + obs[2] * dt, obs[1] + obs[3] * dt)
-            lu_next = np.logaddexp(0.0, _log_sums(ring.feat4 @ cols_n, rows) + (lb0 - klg)) / -params.kappa
-            if pc_inside or np.count_nonzero(cols_n[2] <= r2):
-                lu_next[m] = 0.0
-            allowed = _delta_u_rules(lu_cur, lu_next, in_conflict, allowed, notes)
-
-    f_sel = f + params.turn_weight * turn if turn is not None and params.turn_weight > 0.0 else f
-    best = int(np.where(allowed, f_sel, np.inf).argmin())
-    if stuck:
-        notes.append("no candidate improves on the current node (local minimum or saddle)")
-    nxt = (float(rows.dn[best] + pc[0]), float(rows.de[best] + pc[1]))
-    return PlannerStep(nxt, False, float(f[best]), np.count_nonzero(allowed), stuck, tuple(notes))
 
 
 def _turn_angles(ring: Ring, course_rad: float) -> np.ndarray:

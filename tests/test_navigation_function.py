@@ -853,7 +853,6 @@ def test_near_bound_drops_only_obstacles_that_cannot_count(monkeypatch):
 
 
 def test_logs_in_place_by_runs_equal_the_logs_of_every_row():
-    from guidance_service.planners import navigation_function as nf
 
     rng = np.random.default_rng(5)
     for min_step in (0, 2, 4, 5):

@@ -1,35 +1,19 @@
-"""Compiled (numba) kernels of the navigation-function planner's candidate x obstacle math.
+"""Compiled (numba) kernels of the navigation-function step's candidate x obstacle math.
 
-:func:`guidance_service.planners.navigation_function.step` spent its time in ~130 small numpy
-calls (~0.5-1.5 us of call overhead each on (73 x K) arrays); these kernels do the same
-arithmetic in one compiled loop per stage, for the default settings (turn delay and swept
-check; the other settings keep the numpy step):
+* :func:`prepare`: the rows' turn angles, their squared distances to the obstacles, the target
+  and the workspace centre (``|o|^2 - 2 o.q + |q|^2`` in OpenBLAS dgemm's FMA order), the near
+  obstacles, the candidate checks of step 2 (turn delay or not, swept segment or arrival
+  point: blocked and in conflict) and the grid bounds;
+* :func:`log_u`: ``log U`` (5.1)-(5.3) at the rows from the logs of those squares;
+* :func:`finish`: the cost (5.7), the free rows and ``stuck``;
+* :func:`next_sq`: the squared distances to the obstacles predicted ``step_dt_s`` ahead (delta U
+  of (5.4));
+* :func:`select`: the argmin of the cost plus turn penalty (first in row-major order);
+* :func:`colregs_rules`: the decision module's rules on the rows.
 
-* :func:`prepare`: the turn angles of the rows, the squared distances of the rows to the
-  obstacles, the target and the workspace centre (``|o|^2 - 2 o.q + |q|^2`` with the FMA
-  chain of OpenBLAS' dgemm, so the same bits as ``ring.feat4 @ cols``), the near obstacles
-  (``_near``), the clearance checks (``_obstacle_table`` + ``_clearance_turning``: blocked and
-  in conflict) and the grid bounds;
-* numpy's ``log`` on that (rows x points) buffer (the SIMD log: the same bits as the step);
-* :func:`log_u`: the sums of log beta (numpy's pairwise summation), the boundary and target
-  terms and ``logaddexp`` (5.1)-(5.3) at the rows;
-* numpy's ``exp``, then :func:`finish`: the cost (5.7), the free rows and ``stuck``;
-* :func:`next_sq` / :func:`log_u` for ``log U`` at the next time (delta U of (5.4)), and
-  :func:`select`: the argmin of the cost plus turn penalty (first in row-major order).
-
-The numpy functions of :mod:`~guidance_service.planners.navigation_function` are the reference
-(``_step_reference``, ``_clearance_turning``, ``_log_u``): the kernels repeat their operations
-in the same order and ``tests/test_nf_kernels.py`` holds them to it (1e-12 relative for floats,
-exact for flags). Compiled ``acos`` (the turn angles) may differ from numpy's in the last bit.
-
-Conventions: float64 C-contiguous arrays (the ring tables always as the memoised read-only
-arrays, the per-step arrays writeable), Python floats/ints/bools of fixed types, so that every
-kernel compiles for exactly one signature. Pure functions, no globals, no I/O, no recursion
-(a recursive function crashed when loaded from numba's on-disk cache). ``error_model="numpy"``:
-division by zero gives inf/nan, no exception.
-
-:func:`warm_up` calls every kernel once with the production types, so a daemon can compile (or
-load the on-disk cache) at start-up instead of in its first planning step.
+The oracle is ``tests/oracles/nf_reference.py`` (numpy), which ``tests/test_nf_kernels.py``
+holds them to. Conventions (one signature per kernel, pure, ``error_model="numpy"``) and
+:func:`warm_up`: ``docs/planners.md``.
 """
 
 from __future__ import annotations
@@ -92,7 +76,7 @@ def prepare(
     delayed: bool,
     swept: bool,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool, bool]:
-    """The rows' checks and squared distances for one step (``_step_reference`` up to the logs).
+    """The rows' checks and squared distances for one step (the oracle step up to the logs).
 
     ``feat``, ``index``, ``di``, ``dj``: the ring features, the rows' ring positions (the current
     node last) and the ring's grid offsets; ``rel``: ``(5, N + 2)`` obstacle north, east relative

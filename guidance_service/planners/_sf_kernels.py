@@ -1,33 +1,15 @@
-"""Compiled (numba) kernels of the stream-function planner's candidate x obstacle math.
+"""Compiled (numba) kernels of the stream-function step's candidate x obstacle math.
 
-:func:`guidance_service.planners.stream_function.step` spends its time in ~130 small numpy calls
-(~0.5-1.5 us of call overhead each on (40 x K) arrays); these kernels do the same arithmetic in
-one compiled loop per stage:
+* :func:`prepare`: the candidate ring (points, steps, lengths, times, turn angles and delays)
+  and the pruning of the obstacles;
+* :func:`evaluate`: the field constants of the kept obstacles, the stream differences of
+  (5.25)/(5.26), the blocked test, the cost, the flow at the current waypoint and the
+  downstream filter;
+* :func:`choose`: the number of admissible candidates and the cheapest of them;
+* :func:`segment_blocked`: the swept check of the leg to the target within the ring (5.27).
 
-* :func:`prepare`: the candidate ring (points, steps, step lengths and times, turn angles and
-  turn delays) and the pruning of the obstacles (``_reach_keep``);
-* :func:`evaluate`: the field constants of the kept obstacles (``build_field``), the stream
-  differences (``_sink_difference``, ``_terms``), the blocked test (``_blocked``), the cost,
-  the flow at the current waypoint (``_flow``) and the downstream filter;
-* :func:`choose`: the number of admissible candidates and the cheapest of them (``np.argmin``
-  with the others at ``inf``), after the COLREGs rules;
-* :func:`segment_blocked`: the swept check of the straight segment to the target when it is
-  within the ring (5.27).
-
-The numpy functions of :mod:`~guidance_service.planners.stream_function` are the reference:
-the kernels repeat their operations in the same order (complex products and quotients written
-out as numpy/CPython compute them, numpy's pairwise summation of the per-obstacle terms), and
-``tests/test_sf_kernels.py`` holds them to it (1e-12 relative for floats, exact for flags).
-Compiled ``atan2``/``log``/``acos``/``hypot`` may differ from numpy's SIMD versions in the last
-bits.
-
-Conventions: float64 C-contiguous arrays in (``arr``, the ``(N, 5)`` obstacle array, always as a
-read-only view; ``keep`` the int64 indices :func:`prepare` returns), Python floats/ints/bools of
-fixed types, so that every kernel compiles for exactly one signature. Pure functions: no
-globals, no I/O. ``error_model="numpy"``: division by zero gives inf/nan, no exception.
-
-:func:`warm_up` calls every kernel once with the production types, so a daemon can compile (or
-load the on-disk cache) at start-up instead of in its first planning step.
+The oracle is ``tests/oracles/sf_reference.py`` (numpy), which ``tests/test_sf_kernels.py``
+holds them to. Conventions and :func:`warm_up`: ``docs/planners.md``.
 """
 
 from __future__ import annotations

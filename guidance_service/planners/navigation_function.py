@@ -81,32 +81,10 @@ node is returned with ``stuck = True``.
 Obstacle radius: ``Obstacle.radius_m`` is r_i (size plus margin, Tables 7.3-7.4);
 ``obstacle_radius_m`` (Table 7.3's 1.5 m) replaces it only for point contacts (radius 0).
 
-Only the candidates are evaluated (cost ~ candidates x obstacles, independent of the grid size);
-:func:`potential_grid` evaluates whole grids for plots. Inside the step the squared distances
-are ``|o|^2 - 2 o.q + |q|^2`` for candidate offsets ``o`` and points ``q`` relative to ``p_c``:
-one matrix product with cached offset features (rounding ~1e-16 |q|^2), while
-:func:`potential`, :func:`log_potential` and :func:`potential_grid` use the plain differences.
-After that product only the rows a step can choose (Chebyshev distance ``>= min_step_cells``,
-in row-major order) and the current node are evaluated further, and the obstacle checks of step
-2 only see the obstacles that can come within their keep-out radius or R of own ship during the
-step (a per-obstacle distance bound from the node; the others cannot change a check). Neither
-changes a result: the other rows are never allowed and the other obstacles never block.
-
-Compiled part: with the default settings (``turn_rate_rps > 0``, ``swept_check``, ``step_dt_s >
-0``) the candidate x obstacle math of the step (turn angles, the squared distances of the
-product, the near bound, the turning clearance checks, the sums of log beta, ``logaddexp``, the
-cost and the argmin) runs in the numba kernels of
-:mod:`~guidance_service.planners._nf_kernels` (:func:`_step_compiled`): as ~130 small numpy
-calls it was dominated by their call overhead. With the encounters' obstacles given by
-``PlannerInput.encounter_index`` into :class:`ObstacleArrays`, the COLREGs rules of
-``colregs_filter_bits`` (rule order, line-of-sight, not-ahead-of-bow, port and cone masks and
-the narrowing) run in one kernel too (:func:`_colregs_compiled`; Python only gathers the
-acted-on encounters and writes the notes). numpy still takes the logs and the exponentials (so
-the same bits); the target check and the delta U conditions stay in Python. The numpy step
-(:func:`_step_reference`, used for the other settings), ``colregs_filter_bits`` and the numpy
-functions are the reference the kernels are tested against (``tests/test_nf_kernels.py``;
-``math.hypot`` in the rules kernel is libm's, Python's in ``colregs_filter_bits``: equal or one
-ulp apart, which can only move a mask threshold by that ulp).
+Implementation: the candidate x obstacle math runs in the numba kernels of
+:mod:`~guidance_service.planners._nf_kernels` for every setting (``docs/planners.md``);
+:func:`potential`, :func:`log_potential` and :func:`potential_grid` evaluate (5.1) by plain
+differences (plots, tests).
 """
 
 from __future__ import annotations
@@ -831,10 +809,9 @@ def _step_compiled(
     target: tuple[float, float],
     dt: float,
 ) -> PlannerStep:
-    """:func:`_step_reference` with turn delay and swept check (``turn_rate_rps > 0``,
-    ``swept_check``, ``step_dt_s > 0``), the candidate x obstacle math in the kernels of
-    :mod:`~guidance_service.planners._nf_kernels` (the same operations; the target check, the
-    COLREGs rules and the delta U conditions stay as in the reference)."""
+    """The step (module docstring) with the candidate x obstacle math in the kernels of
+    :mod:`~guidance_service.planners._nf_kernels`; the target check, the COLREGs notes and the
+    delta U conditions in Python."""
     ws = inp.workspace
     n_r = params.n_r
     size, cells = ws.size_m, ws.cells

@@ -49,25 +49,10 @@ Waypoint choice only needs ``psi_v(p_w) - psi_v(p_c)``; its sink part is compute
 ``-C arg((z_w - z_t)/(z_c - z_t))``, the wrapped angle difference, so crossing the cut costs
 nothing. All other terms are single valued.
 
-Parameters without thesis values (defaults tuned on rollouts in the 20 m basin)
--------------------------------------------------------------------------------
-* Sink strength ``C``: the thesis gives none. With ``sink_speed_mps > 0`` (default 0.2 m/s, the
-  thesis' path speed) ``C = sink_speed_mps |p_c - p_t|`` is re-set at every step, so the bare
-  sink flow at the current waypoint always moves at that speed: the trade-off against
-  ``gamma2 ||p_w - p_t||`` (gamma2 acts like a speed, m/s) is then the same at every range (a
-  streamline bent by ``alpha`` is followed while ``gamma2 sin(alpha) < flow speed``) and the
-  dynamic term (5.23), which is in physical m/s, has its physical weight. ``sink_speed_mps = 0``
-  uses the fixed ``sink_strength`` instead.
-* ``a = circle_factor * r`` (default 1.4 r; ``r`` = :attr:`Obstacle.radius_m`, which already
-  includes the safety margin of r_i): the circle-theorem radius is larger than the keep-out
-  radius "to ensure a safety distance" (section 5.2.2), so a vessel stopping at a stagnation point
-  on ``|z - b| = a`` is still clear of the obstacle.
-* ``l_i = influence_factor * a`` (5.22), default 5 a (10.5 m for r = 1.5 m): long enough that a
-  crossing vessel's vortex acts early enough to pass astern of it at 0.2 m/s; shorter ranges
-  (3 a) made own ship pass ahead of fast crossers in the rollouts.
-* Pruning: an obstacle farther from the current waypoint than ``l_i + |v| T_max + clearance +
-  ring reach`` can affect neither the stream values on the ring nor the candidate exclusion; it
-  is dropped by one vectorised distance check before any field evaluation (from 9 obstacles on).
+Parameters without thesis values: ``C = sink_speed_mps |p_c - p_t|`` (re-set at every step;
+``sink_speed_mps = 0``: the fixed ``sink_strength``), ``a = circle_factor r``, ``l_i =
+influence_factor a`` (5.22); obstacles that can affect neither the ring's stream values nor
+its exclusion are pruned first. Their tuning: ``docs/planners.md``.
 
 Waypoint choice (5.26)-(5.27)
 -----------------------------
@@ -123,19 +108,10 @@ no admissible candidate the planner holds the current waypoint (``cost = inf``) 
 
 ``Variant.ORIGINAL`` is the thesis' baseline: no vortex terms (all ``C_vi = 0``).
 
-Implementation
---------------
-:func:`step` runs the candidate x obstacle math (ring, pruning, field constants, stream
-differences, blocked test, cost, flow at ``p_c``, downstream filter) and the final choice (the
-admissible count and the masked ``argmin``) in the numba kernels of
-:mod:`~guidance_service.planners._sf_kernels`: as ~130 small numpy calls it cost ~0.5-1.5 us of
-call overhead each. The vortex choice, the COLREGs rules, the notes and the tie-breaking stay in
-Python, on plain floats: one pass over the encounters (``_encounter_pass``) selects those that
-can act for both the vortex choice (:func:`~guidance_service.planners.vortex.choice_list`) and
-the rules. The numpy functions here (:func:`build_field`, :func:`obstacle_stream`, ``_terms``,
-``_blocked``, ``_flow``, ``_reach_keep``, :func:`_step_reference`) are the reference the kernels
-are tested against (``tests/test_sf_kernels.py``); a daemon calls
-:func:`~guidance_service.planners._sf_kernels.warm_up` at start-up to compile them.
+Implementation: the candidate x obstacle math runs in the numba kernels of
+:mod:`~guidance_service.planners._sf_kernels` (``docs/planners.md``); the numpy field functions
+here (:func:`build_field`, :func:`obstacle_stream`, :func:`stream_grid`, :func:`flow_velocity`)
+serve plots and the tests.
 """
 
 from __future__ import annotations
@@ -860,12 +836,8 @@ _PRUNE_MIN = 8
 
 
 def step(inp: PlannerInput, params: StreamFunctionParams, variant: Variant = Variant.COLREGS) -> PlannerStep:
-    """Choose the next waypoint by Algorithm 3 ((5.26)-(5.27)); see the module docstring.
-
-    The candidate x obstacle math runs in the compiled kernels of
-    :mod:`~guidance_service.planners._sf_kernels` (:func:`_step_reference` is the same step on
-    the numpy functions, which the tests hold the kernels to).
-    """
+    """Choose the next waypoint by Algorithm 3 ((5.26)-(5.27)); see the module docstring. The
+    candidate x obstacle math runs in the kernels of :mod:`~guidance_service.planners._sf_kernels`."""
     xc, yc = inp.current_waypoint
     xt, yt = inp.target
     dt_s = inp.step_dt_s

@@ -65,9 +65,16 @@ def register(entry: Registration) -> Registration:
     return entry
 
 
+_LOADED: list[bool] = []
+
+
 def _builtins() -> None:
-    """Import the product's planner modules (each registers its planners on import)."""
+    """Import the product's planner modules (each registers its planners on import), once."""
+    if _LOADED:
+        return
     from guidance_service.planners import navigation_function, straight, stream_function  # noqa: F401
+
+    _LOADED.append(True)
 
 
 def _sorted() -> list[Registration]:

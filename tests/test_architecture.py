@@ -25,24 +25,8 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 PRODUCT = ("guidance_service", "sil_vessel")
 
-#: removed by the planners branch: (importing module, imported module, name)
-KNOWN_PRIVATE_IMPORTS = frozenset(
-    {
-        ("guidance_service.planners._nf_kernels", "guidance_service.planners.navigation_function", "_rows"),
-        ("guidance_service.planners.stream_function", "guidance_service.planners.vortex", "_choice_list"),
-        ("guidance_service.planners.stream_function", "guidance_service.planners.vortex", "_strength_pairs"),
-        (
-            "guidance_service.planners.navigation_function",
-            "guidance_service.planners.colregs_filter",
-            "_bits",
-        ),
-        (
-            "guidance_service.planners.navigation_function",
-            "guidance_service.planners.colregs_filter",
-            "_unbits",
-        ),
-    }
-)
+#: production imports of private names allowed (none)
+KNOWN_PRIVATE_IMPORTS: frozenset[tuple[str, str, str]] = frozenset()
 
 
 @dataclass(frozen=True, slots=True)

@@ -879,7 +879,7 @@ def test_random_inputs_never_raise_and_behave_as_the_reference_loop(mode, settle
     """Pose present/absent/stale, link up/down, modes, arming, failsafe, epochs, missions set and
     cleared: no exception, a phase of the enum, finite commands, and the reference's outputs and
     state at every step."""
-    import loop_reference as ref
+    from tests import loop_reference as ref
 
     p = params(mode, settle_s=settle, command_retry_s=0.5)
     ob = Obstacle("ts1", -2.0, 0.3, 0.1, 0.0, 1.5)

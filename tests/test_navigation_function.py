@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 from guidance_service.encounters.types import Encounter, Role, Side, Situation
 from guidance_service.frames import body_to_ned, wrap_pi
 from guidance_service.params import ParamError, from_mapping
+from guidance_service.planners._nf_rows import row_table
 from guidance_service.planners.base import PlannerInput, Variant
 from guidance_service.planners.colregs_filter import (
     ColregsFilterParams,
@@ -34,6 +35,7 @@ from guidance_service.planners.navigation_function import (
 )
 from guidance_service.sim.scenario import validate_planner_overrides
 from guidance_service.world import Obstacle, OwnShip, Workspace
+from tests.oracles import nf_reference
 
 WS = Workspace()  # 20 m x 20 m, 100 x 100 cells (Table 7.2)
 BIG = Workspace(size_m=(40.0, 40.0), cells=(200, 200))  # room for rotated scenes, same d = 0.2 m
@@ -804,7 +806,7 @@ def test_turning_clearance_equals_the_reference_check(k):
     from guidance_service.planners import navigation_function as nf
 
     rng = np.random.default_rng(k)
-    rows = nf._rows(5, 0.2, 0.2, 4)
+    rows = row_table(5, 0.2, 0.2, 4)
     ring = rows.ring
     tau, dt = 5.0, 5.0
     for _ in range(20):
@@ -819,7 +821,14 @@ def test_turning_clearance_equals_the_reference_check(k):
         d0_rows[:, :k] = d0[rows.index]
         with np.errstate(divide="ignore", invalid="ignore"):  # as in step (the node's row: 0 / 0)
             hit, conf = nf._clearance_turning(
-                *nf._row_tiles(rows, tau, p), turn[rows.index] / 0.25, d0_rows, near, qq, dt, 2.0, True
+                *nf_reference.row_tiles(rows, tau, p),
+                turn[rows.index] / 0.25,
+                d0_rows,
+                near,
+                qq,
+                dt,
+                2.0,
+                True,
             )
         assert np.array_equal(hit[:-1], ref_hit[rows.index][:-1])  # the node's own flag is not used
         assert np.array_equal(conf, ref_conf[rows.index])
@@ -844,14 +853,13 @@ def test_near_bound_drops_only_obstacles_that_cannot_count(monkeypatch):
 
 
 def test_logs_in_place_by_runs_equal_the_logs_of_every_row():
-    from guidance_service.planners import navigation_function as nf
 
     rng = np.random.default_rng(5)
     for min_step in (0, 2, 4, 5):
-        rows = nf._rows(5, 0.2, 0.2, min_step)
-        d2 = rng.uniform(0.1, 100.0, (rows.ring.dn.shape[0], nf._MANY + 77))
+        rows = row_table(5, 0.2, 0.2, min_step)
+        d2 = rng.uniform(0.1, 100.0, (rows.ring.dn.shape[0], nf_reference.MANY + 77))
         want = np.log(d2).sum(axis=1)[rows.index]
-        assert np.array_equal(nf._log_sums(d2.copy(), rows), want)
+        assert np.array_equal(nf_reference.log_sums(d2.copy(), rows), want)
 
 
 def test_batched_colregs_rules_equal_the_single_rules():
@@ -866,8 +874,8 @@ def test_batched_colregs_rules_equal_the_single_rules():
     assert np.array_equal(cf._starboard_rows([c[:1] for c in columns], dn, de), rows[:1])
     for line, row in zip(lines, rows, strict=True):
         assert np.array_equal(row, cf.starboard_of_line(*line, dn, de))
-    assert cf._row_bits(rows) == [cf._bits(r) for r in rows]
-    assert np.array_equal(cf._unbits(cf._bits(rows[0]), 57), rows[0])
+    assert cf._row_bits(rows) == [cf.mask_bits(r) for r in rows]
+    assert np.array_equal(cf.bits_mask(cf.mask_bits(rows[0]), 57), rows[0])
     origin = (0.3, -0.2)
     bows, states = [], []
     for _ in range(30):

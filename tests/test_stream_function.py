@@ -28,6 +28,7 @@ from guidance_service.planners.stream_function import (
 )
 from guidance_service.planners.vortex import astern_sign, choose_vortex, starboard_sign, vortex_strengths
 from guidance_service.world import Obstacle, OwnShip, Workspace
+from tests.oracles import sf_reference
 
 WS = Workspace()  # 20 m basin, 100 x 100 cells, d = 0.2 m
 P = StreamFunctionParams()
@@ -806,10 +807,10 @@ _ROLES = list(Role)
     sink=st.sampled_from([1e-9, 0.4, 3.2]),
 )
 def test_choice_list_equals_choice(seed, n, course, sink):
-    """vortex._choice_list (the batch on plain floats) gives _choice's strengths and reasons bit
+    """vortex.choice_list (the batch on plain floats) gives _choice's strengths and reasons bit
     for bit: every situation/role/risk, static obstacles, missing encounters, CPA nan/inf/negative,
     17(b) both ways, the degenerate astern sign."""
-    from guidance_service.planners.vortex import _choice, _choice_list
+    from guidance_service.planners.vortex import _choice, choice_list
 
     rng = np.random.default_rng(seed)
     own = OwnShip(*(float(v) for v in rng.uniform(-5, 5, 2)), course, 0.2 * math.cos(course), 0.0)
@@ -830,7 +831,7 @@ def test_choice_list_equals_choice(seed, n, course, sink):
         )  # fmt: skip
         encs.append(None if rng.random() < 0.1 else enc)
     speeds = [math.hypot(s[2], s[3]) for s in states]
-    got = _choice_list(own, own.course_rad, states, speeds, encs, P, TARGET, sink)
+    got = choice_list(own, own.course_rad, states, speeds, encs, P, TARGET, sink)
     want = [_choice(own, s, e, P, TARGET, sink) for s, e in zip(states, encs, strict=True)]
     assert len(got) == len(want)
     for (gc, gw), (wc, ww) in zip(got, want, strict=True):
@@ -844,7 +845,6 @@ def test_step_one_encounter_pass_equals_the_by_id_path(seed, n, dup):
     """step with ObstacleArrays and encounter_index (one pass for the vortex choice and the
     COLREGs rules) equals the by-id path (_strengths_for / _colregs_rules), also with an
     obstacle listed in two encounters (the last one counts for the vortex)."""
-    from guidance_service.planners import stream_function as sf_module
     from guidance_service.world.obstacles import ObstacleArrays
 
     rng = np.random.default_rng(seed)
@@ -889,7 +889,7 @@ def test_step_one_encounter_pass_equals_the_by_id_path(seed, n, dup):
     for params in (P, dataclasses.replace(P, stand_on_half_angle_deg=30.0)):
         assert step(with_index, params) == step(by_id, params)
         got = step(with_index, params)
-        ref = sf_module._step_reference(with_index, params)
+        ref = sf_reference.step_reference(with_index, params)
         assert (got.next_waypoint, got.candidates, got.stuck, got.notes) == (
             ref.next_waypoint,
             ref.candidates,

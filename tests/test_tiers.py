@@ -6,7 +6,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-from conftest import INTEGRATION, SIL, SIL_TESTS, TIERS, UNIT
+
+from tests.conftest import INTEGRATION, SIL, SIL_TESTS, TIERS, UNIT
 
 HERE = Path(__file__).resolve().parent
 

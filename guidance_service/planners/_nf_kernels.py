@@ -1,35 +1,19 @@
-"""Compiled (numba) kernels of the navigation-function planner's candidate x obstacle math.
+"""Compiled (numba) kernels of the navigation-function step's candidate x obstacle math.
 
-:func:`guidance_service.planners.navigation_function.step` spent its time in ~130 small numpy
-calls (~0.5-1.5 us of call overhead each on (73 x K) arrays); these kernels do the same
-arithmetic in one compiled loop per stage, for the default settings (turn delay and swept
-check; the other settings keep the numpy step):
+* :func:`prepare`: the rows' turn angles, their squared distances to the obstacles, the target
+  and the workspace centre (``|o|^2 - 2 o.q + |q|^2`` in OpenBLAS dgemm's FMA order), the near
+  obstacles, the candidate checks of step 2 (turn delay or not, swept segment or arrival
+  point: blocked and in conflict) and the grid bounds;
+* :func:`log_u`: ``log U`` (5.1)-(5.3) at the rows from the logs of those squares;
+* :func:`finish`: the cost (5.7), the free rows and ``stuck``;
+* :func:`next_sq`: the squared distances to the obstacles predicted ``step_dt_s`` ahead (delta U
+  of (5.4));
+* :func:`select`: the argmin of the cost plus turn penalty (first in row-major order);
+* :func:`colregs_rules`: the decision module's rules on the rows.
 
-* :func:`prepare`: the turn angles of the rows, the squared distances of the rows to the
-  obstacles, the target and the workspace centre (``|o|^2 - 2 o.q + |q|^2`` with the FMA
-  chain of OpenBLAS' dgemm, so the same bits as ``ring.feat4 @ cols``), the near obstacles
-  (``_near``), the clearance checks (``_obstacle_table`` + ``_clearance_turning``: blocked and
-  in conflict) and the grid bounds;
-* numpy's ``log`` on that (rows x points) buffer (the SIMD log: the same bits as the step);
-* :func:`log_u`: the sums of log beta (numpy's pairwise summation), the boundary and target
-  terms and ``logaddexp`` (5.1)-(5.3) at the rows;
-* numpy's ``exp``, then :func:`finish`: the cost (5.7), the free rows and ``stuck``;
-* :func:`next_sq` / :func:`log_u` for ``log U`` at the next time (delta U of (5.4)), and
-  :func:`select`: the argmin of the cost plus turn penalty (first in row-major order).
-
-The numpy functions of :mod:`~guidance_service.planners.navigation_function` are the reference
-(``_step_reference``, ``_clearance_turning``, ``_log_u``): the kernels repeat their operations
-in the same order and ``tests/test_nf_kernels.py`` holds them to it (1e-12 relative for floats,
-exact for flags). Compiled ``acos`` (the turn angles) may differ from numpy's in the last bit.
-
-Conventions: float64 C-contiguous arrays (the ring tables always as the memoised read-only
-arrays, the per-step arrays writeable), Python floats/ints/bools of fixed types, so that every
-kernel compiles for exactly one signature. Pure functions, no globals, no I/O, no recursion
-(a recursive function crashed when loaded from numba's on-disk cache). ``error_model="numpy"``:
-division by zero gives inf/nan, no exception.
-
-:func:`warm_up` calls every kernel once with the production types, so a daemon can compile (or
-load the on-disk cache) at start-up instead of in its first planning step.
+The oracle is ``tests/oracles/nf_reference.py`` (numpy), which ``tests/test_nf_kernels.py``
+holds them to. Conventions (one signature per kernel, pure, ``error_model="numpy"``) and
+:func:`warm_up`: ``docs/planners.md``.
 """
 
 from __future__ import annotations
@@ -40,6 +24,7 @@ import numpy as np
 
 from guidance_service.planners._kernel_math import JIT, pairwise
 from guidance_service.planners._kernel_math import fma as _fma
+from guidance_service.planners._nf_rows import row_table
 
 _jit = JIT
 _LOGE2 = 0.693147180559945309417232121458176568
@@ -88,8 +73,10 @@ def prepare(
     reach: float,
     r0: float,
     has_r0: bool,
+    delayed: bool,
+    swept: bool,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool, bool]:
-    """The rows' checks and squared distances for one step (``_step_reference`` up to the logs).
+    """The rows' checks and squared distances for one step (the oracle step up to the logs).
 
     ``feat``, ``index``, ``di``, ``dj``: the ring features, the rows' ring positions (the current
     node last) and the ring's grid offsets; ``rel``: ``(5, N + 2)`` obstacle north, east relative
@@ -98,7 +85,11 @@ def prepare(
     the obstacles and the target, and in the last column ``max(r0^2 - |c - p|^2, 0)`` (1 without
     ``r0``: ``log`` gives 0); ``free`` (in the grid and not blocked; the node row False); the
     rows' conflict flags (all False without ``conflict``), ``|turn|``, ``|p - p_t|``, whether
-    the node is inside an obstacle and whether any row is in conflict."""
+    the node is inside an obstacle and whether any row is in conflict.
+
+    ``delayed`` (``turn_rate > 0`` and ``tau > 0``): own ship first turns for ``|turn| /
+    turn_rate``, else it runs at once; ``swept``: the segment is checked (with the turn), else
+    only the arrival point (``_clearance_delayed`` / ``_clearance`` of the oracle)."""
     m1 = index.shape[0]
     n = rel.shape[1] - 2
     w = n + 2
@@ -199,7 +190,7 @@ def prepare(
         on = feat[r, 0]
         oe = feat[r, 1]
         run = tau * feat[r, 6]
-        dl = turn[i] / turn_rate
+        dl = turn[i] / turn_rate if delayed else 0.0
         hit = False
         conf = False
         for t in range(k):
@@ -215,20 +206,21 @@ def prepare(
             pe = ve * dl + qe
             en = on - vn * run
             ee = oe - ve * run
-            e2 = en * en + ee * ee
-            num = pn * en + pe * ee
-            s = num / e2 if e2 > 0.0 else 0.0
-            s = max(s, 0.0)
-            s = min(s, 1.0)
-            an = pn - en * s
-            ae = pe - ee * s
-            m2 = an * an + ae * ae
-            if not clear:
-                t1 = min(tcp[t], dl)
-                yn = t1 * vn + qn
-                ye = t1 * ve + qe
-                m2 = min(yn * yn + ye * ye, m2)
-            if inside[t]:
+            if swept and not inside[t]:
+                e2 = en * en + ee * ee
+                num = pn * en + pe * ee
+                s = num / e2 if e2 > 0.0 else 0.0
+                s = max(s, 0.0)
+                s = min(s, 1.0)
+                an = pn - en * s
+                ae = pe - ee * s
+                m2 = an * an + ae * ae
+                if not clear and delayed:
+                    t1 = min(tcp[t], dl)
+                    yn = t1 * vn + qn
+                    ye = t1 * ve + qe
+                    m2 = min(yn * yn + ye * ye, m2)
+            else:  # the arrival point only (no swept check, or the node inside the obstacle)
                 an = pn - en
                 ae = pe - ee
                 m2 = an * an + ae * ae
@@ -352,15 +344,13 @@ def select(
 def warm_up() -> None:
     """Compile (or load from the on-disk cache) every kernel with the production types (call
     once at start-up; the ring tables read-only, as the planner passes them)."""
-    from guidance_service.planners.navigation_function import _rows
-
-    rows = _rows(1, 1.0, 1.0, 1)
+    rows = row_table(1, 1.0, 1.0, 1)
     ring = rows.ring
     rel = np.array([[2.0, 0.5, 3.0, 0.0], [0.0, 1.5, 3.0, 0.0], [0.1, 0.0, 0.0, 0.0],
                     [0.0, -0.1, 0.0, 0.0], [0.5, 0.0, 0.0, 0.0]])  # fmt: skip
     sq, free, _conflict, turn, dist_t, _inside, _any = prepare(
         ring.feat, rows.index, ring.di, ring.dj, rel, 1, 1, 2, 2, 1.0, 0.0, 1.0, 0.5, 0.25, 0.5,
-        2.0, True, 1.5, 5.0, 1.5, 10.0, True,
+        2.0, True, 1.5, 5.0, 1.5, 10.0, True, True, True,
     )  # fmt: skip
     np.log(sq, out=sq)
     base = np.empty(sq.shape[0])

@@ -1,31 +1,15 @@
-"""Compiled (numba) kernels of the stream-function planner's candidate x obstacle math.
+"""Compiled (numba) kernels of the stream-function step's candidate x obstacle math.
 
-:func:`guidance_service.planners.stream_function.step` spends its time in ~130 small numpy calls
-(~0.5-1.5 us of call overhead each on (40 x K) arrays); these kernels do the same arithmetic in
-one compiled loop per stage:
+* :func:`prepare`: the candidate ring (points, steps, lengths, times, turn angles and delays)
+  and the pruning of the obstacles;
+* :func:`evaluate`: the field constants of the kept obstacles, the stream differences of
+  (5.25)/(5.26), the blocked test, the cost, the flow at the current waypoint and the
+  downstream filter;
+* :func:`choose`: the number of admissible candidates and the cheapest of them;
+* :func:`segment_blocked`: the swept check of the leg to the target within the ring (5.27).
 
-* :func:`prepare`: the candidate ring (points, steps, step lengths and times, turn angles and
-  turn delays) and the pruning of the obstacles (``_reach_keep``);
-* :func:`evaluate`: the field constants of the kept obstacles (``build_field``), the stream
-  differences (``_sink_difference``, ``_terms``), the blocked test (``_blocked``), the cost,
-  the flow at the current waypoint (``_flow``) and the downstream filter;
-* :func:`choose`: the number of admissible candidates and the cheapest of them (``np.argmin``
-  with the others at ``inf``), after the COLREGs rules.
-
-The numpy functions of :mod:`~guidance_service.planners.stream_function` are the reference:
-the kernels repeat their operations in the same order (complex products and quotients written
-out as numpy/CPython compute them, numpy's pairwise summation of the per-obstacle terms), and
-``tests/test_sf_kernels.py`` holds them to it (1e-12 relative for floats, exact for flags).
-Compiled ``atan2``/``log``/``acos``/``hypot`` may differ from numpy's SIMD versions in the last
-bits.
-
-Conventions: float64 C-contiguous arrays in (``arr``, the ``(N, 5)`` obstacle array, always as a
-read-only view; ``keep`` the int64 indices :func:`prepare` returns), Python floats/ints/bools of
-fixed types, so that every kernel compiles for exactly one signature. Pure functions: no
-globals, no I/O. ``error_model="numpy"``: division by zero gives inf/nan, no exception.
-
-:func:`warm_up` calls every kernel once with the production types, so a daemon can compile (or
-load the on-disk cache) at start-up instead of in its first planning step.
+The oracle is ``tests/oracles/sf_reference.py`` (numpy), which ``tests/test_sf_kernels.py``
+holds them to. Conventions and :func:`warm_up`: ``docs/planners.md``.
 """
 
 from __future__ import annotations
@@ -573,6 +557,58 @@ def evaluate(
 
 
 @_jit
+def segment_blocked(
+    arr: np.ndarray,
+    zc_n: float,
+    zc_e: float,
+    s_n: float,
+    s_e: float,
+    v_impl: float,
+    clearance: float,
+    dynamic: bool,
+) -> bool:
+    """Whether the straight segment ``(s_n, s_e)`` from ``zc``, sailed at ``v_impl``, comes within
+    the keep-out radius ``r + clearance`` of an obstacle of ``arr`` moving at constant velocity
+    (check (i) of ``_blocked`` for one segment: no turn, no predicted or circle check; the
+    target check of (5.27))."""
+    n = arr.shape[0]
+    moving = False
+    if dynamic:
+        for i in range(n):
+            if arr[i, 2] != 0.0 or arr[i, 3] != 0.0:
+                moving = True
+    t_seg = _cabs(s_n, s_e) / v_impl
+    for i in range(n):
+        rad = arr[i, 4]
+        if clearance == 0.0:
+            k2 = rad * rad
+        else:
+            rc = rad + clearance
+            k2 = rc * rc
+        d0n = zc_n - arr[i, 0]
+        d0e = zc_e - arr[i, 1]
+        if moving:
+            xn, xe = _cmul(arr[i, 2], arr[i, 3], t_seg, 0.0)
+            wn = s_n - xn
+            we = s_e - xe
+        else:
+            wn = s_n
+            we = s_e
+        ww = _abs2(wn, we)
+        if not (ww >= _TINY) and ww == ww:
+            ww = _TINY
+        s = _cmul(wn, we, d0n, -d0e)[0] / ww
+        if not (s <= 0.0) and s == s:
+            s = 0.0
+        if not (s >= -1.0) and s == s:
+            s = -1.0
+        xn, xe = _cmul(wn, we, s, 0.0)
+        if _abs2(d0n - xn, d0e - xe) < k2:
+            return True
+    return False
+
+
+@_jit
 def choose(cost: np.ndarray, adm: np.ndarray) -> tuple[int, int]:
     """``(k, n_adm)``: ``np.argmin`` of ``cost`` with the inadmissible candidates at ``inf`` (the
     first of equal minima, the first NaN if there is one; 0 if none is admissible) and the
@@ -620,3 +656,4 @@ def warm_up() -> None:
         1.96, 49.0, 0.3, True, True, True, 1.0, 0.2, 0.1, 0.05, True,
     )  # fmt: skip
     choose(cost, adm)
+    segment_blocked(arr, 0.0, 0.0, 1.0, 0.5, 1.0, 0.3, True)

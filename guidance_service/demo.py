@@ -138,16 +138,16 @@ def _run(args: argparse.Namespace, scenario: Path, out: Path, dashboard: Any) ->
     files = write_reports(out, [res.run], plots=True)
     print()
     print(markdown_report([run_summary(res.run)]))
-    for e in res.run.verdict.encounters:
-        verdict = "compliant" if e.compliant else "NOT compliant"
-        print(f"  {e.obstacle_id}: {e.situation}, {e.role}: {verdict} - {e.reason}")
+    for e in res.run.evaluation.targets:
+        failed = ", ".join(f"{c.name} ({c.note})" if c.note else c.name for c in e.checks if not c.passed)
+        print(f"  {e.id}: {e.situation}, {e.role}: {'NOT compliant - ' + failed if failed else 'compliant'}")
     if res.error:
         print(f"  note: {res.error}")
     r = res.run
     outcome = "OK" if res.ok else "FAILED"
     print(
         f"\n  {outcome}: reached {'yes' if r.reached else 'no'}, collision {'yes' if r.collision else 'no'}, "
-        f"COLREGs {'compliant' if r.verdict.compliant else 'NOT compliant'}; wall time {res.wall_s:.1f} s"
+        f"COLREGs {'compliant' if r.evaluation.compliant else 'NOT compliant'}; wall time {res.wall_s:.1f} s"
     )
     print("  files: " + ", ".join(str(f) for f in files))
     if dashboard is not None:

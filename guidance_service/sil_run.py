@@ -24,7 +24,7 @@ The outcome is judged from the **recorded trajectory** only, like the in-process
 target, plus a small margin for the motion during the last telemetry interval), collision and
 minimum clearance against the scenario's obstacles at the recorded times (the traffic the SIL
 publishes is exactly :meth:`~guidance_service.sim.scenario.Scenario.obstacles_at`), and the
-COLREGs verdict of :func:`~guidance_service.encounters.verdict.colregs_verdict`. The result is a
+COLREGs evaluation of :func:`~guidance_service.sim.scenario_run.evaluate_records`. The result is a
 :class:`~guidance_service.sim.scenario_run.ScenarioRun`, so the reports of
 :mod:`guidance_service.sim.report` (Table 7.5 markdown, JSON, CSV, plot) apply unchanged; its
 ``guidance`` holds the daemon's waypoints and Bézier path from the run summary (path length =
@@ -51,7 +51,6 @@ from typing import Any
 
 import numpy as np
 
-from guidance_service.encounters.verdict import ObstacleTrack, OwnTrack, VerdictParams, colregs_verdict
 from guidance_service.frames import ned_to_body, wrap_pi
 from guidance_service.guidance.stepwise import GuidanceState
 from guidance_service.models.cse1 import VesselState
@@ -60,7 +59,7 @@ from guidance_service.paths.bezier import BezierCurve
 from guidance_service.paths.path import Path as BezierPath
 from guidance_service.sim.closed_loop import StepRecord
 from guidance_service.sim.scenario import Scenario, load_scenario
-from guidance_service.sim.scenario_run import ScenarioRun, guidance_params_for
+from guidance_service.sim.scenario_run import ScenarioRun, evaluate_records, guidance_params_for
 
 os.environ.setdefault("MAVLINK20", "1")
 
@@ -470,7 +469,7 @@ class SilRun:
     def ok(self) -> bool:
         """Reached, no collision, COLREGs compliant."""
         r = self.run
-        return r is not None and r.reached and not r.collision and r.verdict.compliant
+        return r is not None and r.reached and not r.collision and r.evaluation.compliant
 
 
 def scenario_run_from_samples(
@@ -509,7 +508,6 @@ def scenario_run_from_samples(
         )
     if len(recs) < 2:
         raise ValueError(f"{scenario.name}: fewer than two recorded samples")
-    times = np.array(ts)
     n = np.array([r.state.north_m for r in recs])
     e = np.array([r.state.east_m for r in recs])
     obstacles0 = scenario.obstacles_at(0.0)
@@ -524,16 +522,7 @@ def scenario_run_from_samples(
         collision = bool(min_clear < 0.0)
     else:
         min_clear, collision = math.inf, False
-    own = OwnTrack(
-        times, n, e, np.array([r.state.heading_rad for r in recs]),
-        np.array([math.hypot(r.state.surge_mps, r.state.sway_mps) for r in recs]),
-    )  # fmt: skip
-    gp = guidance_params_for(scenario, method)
-    verdict = colregs_verdict(
-        own,
-        [ObstacleTrack.from_obstacle(o, times) for o in obstacles0],
-        VerdictParams(encounter=gp.encounter),
-    )
+    evaluation = evaluate_records(scenario, recs, arrival_radius_m + REACHED_MARGIN_M)
     tn, te = scenario.own.target_m
     final = math.hypot(n[-1] - tn, e[-1] - te)
     reached = bool(summary.get("arrived")) and final <= arrival_radius_m + REACHED_MARGIN_M
@@ -563,7 +552,7 @@ def scenario_run_from_samples(
         time_s=float(summary.get("arrived_t_s") or ts[-1]),
         min_clearance_m=min_clear,
         travelled_m=travelled,
-        verdict=verdict,
+        evaluation=evaluation,
         planner_step_us=(mean_us,) if mean_us else (),
     )
 

@@ -27,8 +27,8 @@ class FakeDashboard:
 
 
 def _result(reached: bool = True, collision: bool = False, compliant: bool = True) -> Any:
-    verdict = SimpleNamespace(compliant=compliant, encounters=())
-    run = SimpleNamespace(reached=reached, collision=collision, verdict=verdict)
+    evaluation = SimpleNamespace(compliant=compliant, targets=())
+    run = SimpleNamespace(reached=reached, collision=collision, evaluation=evaluation)
     ok = reached and not collision and compliant
     return SimpleNamespace(run=run, ok=ok, error="", wall_s=1.0)
 

@@ -64,7 +64,7 @@ def _logs(res: SilRun) -> str:
 
 
 def assert_reached_safely(res: SilRun) -> None:
-    """Reached, no collision, COLREGs-compliant (verdict from the recorded trajectory)."""
+    """Reached, no collision, COLREGs-compliant (evaluation of the recorded trajectory)."""
     assert res.run is not None, f"no run: {res.error}\n{_logs(res)}"
     r = res.run
     problems = []
@@ -74,8 +74,10 @@ def assert_reached_safely(res: SilRun) -> None:
         )
     if r.collision:
         problems.append(f"collision (min clearance {r.min_clearance_m:.2f} m)")
-    if not r.verdict.compliant:
-        problems += [f"{e.obstacle_id}: {e.reason}" for e in r.verdict.failures]
+    if not r.evaluation.compliant:
+        ev = r.evaluation
+        problems += [f"{t.id}: {c.name} {c.note}" for t in ev.targets for c in t.checks if not c.passed]
+        problems += [f"{c.name} {c.note}" for c in ev.run_checks if not c.passed]
     if problems:
         pytest.fail(
             f"{res.scenario.name}/{res.method}/{res.mode}: " + "; ".join(problems) + "\n" + _logs(res)

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from guidance_service.evaluation import CheckResult
 from guidance_service.sim.records import CSV_COLUMNS, record_row
 from guidance_service.sim.scenario_run import ScenarioRun
 
@@ -23,8 +24,24 @@ def _r(x: float, digits: int = 4) -> float | None:
     return round(float(x), digits) if math.isfinite(x) else None
 
 
+def _checks(checks: Sequence[CheckResult]) -> dict[str, dict[str, Any]]:
+    return {c.name: {"pass": c.passed, "value": _r(c.value), "threshold": _r(c.threshold)} for c in checks}
+
+
+def _reason(checks: Sequence[CheckResult]) -> str:
+    bad = [c for c in checks if not c.passed]
+    if not bad:
+        return "all checks pass: " + ", ".join(c.name for c in checks)
+    return "; ".join(
+        f"{c.name} failed ({c.value:.4g} vs {c.threshold:.4g}{': ' + c.note if c.note else ''})" for c in bad
+    )
+
+
 def run_summary(run: ScenarioRun) -> dict[str, Any]:
-    """The ``report.json`` object of one run."""
+    """The ``report.json`` object of one run: ``colregs_compliant`` = the evaluation's verdict,
+    ``encounters`` (per obstacle, with a one-line reason), ``targets`` (per target the checks
+    ``{name: {pass, value, threshold}}``), ``run_checks`` (C8, C9) and ``evaluation_scale``."""
+    ev = run.evaluation
     return {
         "scenario": run.scenario.name,
         "method": run.method,
@@ -34,18 +51,32 @@ def run_summary(run: ScenarioRun) -> dict[str, Any]:
         "travelled_m": _r(run.travelled_m),
         "time_s": _r(run.time_s, 2),
         "min_clearance_m": _r(run.min_clearance_m),
-        "colregs_compliant": run.verdict.compliant,
+        "colregs_compliant": ev.compliant,
         "encounters": [
             {
-                "obstacle": e.obstacle_id,
-                "situation": str(e.situation),
-                "role": str(e.role),
-                "compliant": e.compliant,
-                "reason": e.reason,
-                "min_distance_m": _r(e.min_distance_m),
+                "obstacle": t.id,
+                "situation": t.situation,
+                "role": t.role,
+                "compliant": t.passed,
+                "reason": _reason(t.checks),
+                "min_distance_m": _r(t.min_distance_m),
             }
-            for e in run.verdict.encounters
+            for t in ev.targets
         ],
+        "targets": [
+            {
+                "id": t.id,
+                "situation": t.situation,
+                "role": t.role,
+                "onset_t_s": None if t.onset_t_s is None else _r(t.onset_t_s, 2),
+                "cpa_t_s": _r(t.cpa_t_s, 2),
+                "min_distance_m": _r(t.min_distance_m),
+                "checks": _checks(t.checks),
+            }
+            for t in ev.targets
+        ],
+        "run_checks": _checks(ev.run_checks),
+        "evaluation_scale": {"k_L": ev.length_scale, "k_T": ev.time_scale},
         "planner_steps": run.guidance.planner_steps,
         "planner_step_median_us": _r(run.planner_step_median_us, 1),
         "qp_fallbacks": run.guidance.qp_fallbacks,
@@ -208,7 +239,7 @@ def plot_run(file: FsPath | str, run: ScenarioRun, marks: int = 6) -> None:
         ax.set_xlabel("east [m]")
         ax.set_ylabel("north [m]")
         ax.grid(True, alpha=0.25)
-        verdict = "COLREGs compliant" if run.verdict.compliant else "COLREGs NOT compliant"
+        verdict = "COLREGs compliant" if run.evaluation.compliant else "COLREGs NOT compliant"
         ax.set_title(
             f"{run.scenario.name} / {run.method}: {'reached' if run.reached else 'NOT reached'}, "
             f"{'COLLISION, ' if run.collision else ''}{verdict}\n"

@@ -9,7 +9,9 @@ is within the arrival radius of the target with the whole path followed, or at t
 
 Results are judged after the run from the recorded trajectories only: collision (centre
 distance below an obstacle's radius at any control step), minimum clearance, path length and
-the COLREGs verdict of :func:`guidance_service.encounters.verdict.colregs_verdict`.
+the COLREGs evaluation of :func:`guidance_service.evaluation.evaluate` (:func:`evaluate_records`:
+own ship's course over ground from its recorded NED velocity, the obstacles as recorded targets,
+the mission from the scenario, judged at the basin scale for the scenario's own-ship speed).
 
 The loop is pure except for the injected ``clock`` used to time planner steps.
 """
@@ -18,18 +20,20 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
 
 from guidance_service.allocation.qp import QpAllocator
-from guidance_service.encounters.verdict import (
-    ObstacleTrack,
-    OwnTrack,
-    Verdict,
-    VerdictParams,
-    colregs_verdict,
+from guidance_service.evaluation import (
+    Evaluation,
+    EvaluationParams,
+    Mission,
+    OwnTrajectory,
+    TargetTrajectory,
+    basin_scale,
+    evaluate,
 )
 from guidance_service.guidance import stepwise
 from guidance_service.guidance.stepwise import GuidanceParams, GuidanceState
@@ -58,7 +62,7 @@ class ScenarioRun:
     time_s: float
     min_clearance_m: float
     travelled_m: float
-    verdict: Verdict
+    evaluation: Evaluation
     planner_step_us: tuple[float, ...]
 
     @property
@@ -92,13 +96,50 @@ def _own_ship(state: VesselState) -> OwnShip:
     return OwnShip(state.north_m, state.east_m, state.heading_rad, vn, ve)
 
 
+def evaluation_params_for(scenario: Scenario) -> EvaluationParams:
+    """The evaluator's defaults at the CSE1 basin scale for the scenario's own-ship speed
+    (:func:`~guidance_service.evaluation.params.basin_scale`: 6 NM ring -> 9 m, 12 kn -> speed)."""
+    return EvaluationParams().scaled(*basin_scale(own_speed_mps=scenario.own.speed_mps))
+
+
+def evaluate_records(
+    scenario: Scenario,
+    records: Sequence[StepRecord],
+    arrival_radius_m: float,
+    params: EvaluationParams | None = None,
+) -> Evaluation:
+    """The COLREGs evaluation of recorded steps: own ship's NED velocity over ground from its
+    heading, surge and sway (eq. (4.5)); the scenario's obstacles at the record times (constant
+    velocity, as simulated), radius = keep-out radius; mission = start, target, planned speed."""
+    times = np.array([r.t_s for r in records])
+    psi = np.array([r.state.heading_rad for r in records])
+    u = np.array([r.state.surge_mps for r in records])
+    v = np.array([r.state.sway_mps for r in records])
+    own = OwnTrajectory(
+        times,
+        np.array([r.state.north_m for r in records]),
+        np.array([r.state.east_m for r in records]),
+        psi,
+        np.cos(psi) * u - np.sin(psi) * v,
+        np.sin(psi) * u + np.cos(psi) * v,
+    )
+    targets = [
+        TargetTrajectory.constant_velocity(
+            o.id, times, o.north_m, o.east_m, o.velocity_north_mps, o.velocity_east_mps, o.radius_m
+        )
+        for o in scenario.obstacles_at(0.0)
+    ]
+    mission = Mission(scenario.own.start_m, scenario.own.target_m, scenario.own.speed_mps, arrival_radius_m)
+    return evaluate(own, targets, mission, params if params is not None else evaluation_params_for(scenario))
+
+
 def run_scenario(
     scenario: Scenario,
     method: str,
     *,
     guidance: GuidanceParams | None = None,
     follow: FollowParams | None = None,
-    verdict_params: VerdictParams | None = None,
+    evaluation_params: EvaluationParams | None = None,
     clock: Callable[[], float] = time.perf_counter,
     progress: Callable[[float, VesselState], None] | None = None,
     progress_interval_s: float = 20.0,
@@ -171,19 +212,9 @@ def run_scenario(
         ):
             reached = True
             break
-    times = np.array([r.t_s for r in records])
     obs_n_arr = np.array(obs_n) if n_obs else np.zeros((len(records), 0))
     obs_e_arr = np.array(obs_e) if n_obs else np.zeros((len(records), 0))
-    own_track = OwnTrack(
-        times,
-        np.array([r.state.north_m for r in records]),
-        np.array([r.state.east_m for r in records]),
-        np.array([r.state.heading_rad for r in records]),
-        np.array([math.hypot(r.state.surge_mps, r.state.sway_mps) for r in records]),
-    )
-    tracks = [ObstacleTrack.from_obstacle(o, times) for o in obstacles0]
-    vp = verdict_params if verdict_params is not None else VerdictParams(encounter=gp.encounter)
-    verdict = colregs_verdict(own_track, tracks, vp)
+    evaluation = evaluate_records(scenario, records, fp.arrival_radius_m, evaluation_params)
     return ScenarioRun(
         scenario=scenario,
         method=method,
@@ -196,6 +227,6 @@ def run_scenario(
         time_s=k * dt,
         min_clearance_m=min_clear if n_obs else math.inf,
         travelled_m=travelled,
-        verdict=verdict,
+        evaluation=evaluation,
         planner_step_us=tuple(step_us),
     )

@@ -134,6 +134,15 @@ def markdown_report(summaries: Sequence[Mapping[str, Any]]) -> str:
     if failures:
         lines += ["", "Non-compliant encounters:", ""]
         lines += [f"- {sc} / {m}: {e['obstacle']} ({e['situation']}): {e['reason']}" for sc, m, e in failures]
+    run_failures = [
+        (s["scenario"], s["method"], name, c)
+        for s in summaries
+        for name, c in s.get("run_checks", {}).items()
+        if not c["pass"]
+    ]
+    if run_failures:
+        lines += ["", "Failed run checks:", ""]
+        lines += [f"- {sc} / {m}: {n} ({c['value']} vs {c['threshold']})" for sc, m, n, c in run_failures]
     return "\n".join(lines) + "\n"
 
 

@@ -24,7 +24,10 @@ DT = 1.0
 
 
 def legs(
-    start_ne: tuple[float, float], segments: Sequence[tuple[float, float, float]], t_end: float, dt: float = DT
+    start_ne: tuple[float, float],
+    segments: Sequence[tuple[float, float, float]],
+    t_end: float,
+    dt: float = DT,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``(t, north, east, heading, v_north, v_east)`` of a vessel that, from each segment's start
     time ``t0`` on, steers course ``course_deg`` at ``speed``: segments ``(t0, course_deg, speed)``
@@ -54,7 +57,9 @@ def target(id_, start_ne, segments, t_end, radius_m=0.0, dt=DT) -> TargetTraject
 
 def mission_of(o: OwnTrajectory, speed_mps: float = 6.0) -> Mission:
     """A mission that ends where own ship ends (C9 passes unless a test wants otherwise)."""
-    return Mission((float(o.north_m[0]), float(o.east_m[0])), (float(o.north_m[-1]), float(o.east_m[-1])), speed_mps)
+    return Mission(
+        (float(o.north_m[0]), float(o.east_m[0])), (float(o.north_m[-1]), float(o.east_m[-1])), speed_mps
+    )
 
 
 def run(

@@ -45,7 +45,7 @@ def test_bad_own_trajectory_is_a_clear_error(kwargs, match):
 
 
 def test_bad_target_is_a_clear_error_naming_it():
-    with pytest.raises(ValueError, match="'ts9'.*radius_m"):
+    with pytest.raises(ValueError, match=r"'ts9'.*radius_m"):
         TargetTrajectory("ts9", [0.0, 1.0], [0.0, 0.0], [0.0, 0.0], radius_m=-1.0)
     with pytest.raises(ValueError, match="'ts9'"):
         TargetTrajectory("ts9", [0.0, 1.0], [0.0, np.inf], [0.0, 0.0])

@@ -122,7 +122,8 @@ def c3_early_action(e: Encounter, p: EvaluationParams) -> CheckResult:
     """C3 (Rules 8(a), 16) [C] R_G3-G5, [W] stage 3. If own ship is ever (onset to CPA) on a
     collision course with TTC <= k_T early_ttc_s (first such time t_c), it must begin a manoeuvre
     (|dchi| >= early_manoeuvre_deg) by t_c + k_T early_manoeuvre_s and be off the collision course
-    by t_c + k_T early_resolved_s; or it began that manoeuvre while the range was above
+    by t_c + k_T early_resolved_s (CPA at least the collision distance, whatever the TTC, or
+    past); or it began that manoeuvre while the range was above
     k_L early_range_m. value = manoeuvre start - t_c (s; negative = before; inf = never)."""
     thr = p.time(p.early_manoeuvre_s)
     cc = _collision_course(e, p, p.time(p.early_ttc_s))
@@ -138,7 +139,8 @@ def c3_early_action(e: Encounter, p: EvaluationParams) -> CheckResult:
         return CheckResult("C3", False, math.inf, thr, f"collision course at t = {t_c:.1f} s, no manoeuvre")
     k_m = int(np.argmax(man))
     delay = float(e.t_s[k_m]) - t_c
-    off = ~cc
+    d_coll = p.safe_distance_m(p.collision_m, e.radius_m)
+    off = (e.rel.dcpa_m >= d_coll) | (e.rel.tcpa_s < 0.0)  # resolved: no predicted collision at all
     off[:k_c] = False
     k_r = int(np.argmax(off)) if off.any() else e.t_s.shape[0] - 1
     resolved = float(e.t_s[k_r]) - t_c <= p.time(p.early_resolved_s)

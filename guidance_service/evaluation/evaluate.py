@@ -120,6 +120,8 @@ def evaluate(
         p.course_window_s,
         p.underway_fraction,
     )  # type: ignore[arg-type]
+    # the first sample whose trailing window is full (before it the mean course is biased)
+    k_full = int(np.searchsorted(t, t[0] + p.course_window_s - 1e-9, side="left"))
     results: list[TargetResult] = []
     distances: list[np.ndarray] = []
     stand_on_checks: list[CheckResult] = []
@@ -151,7 +153,7 @@ def evaluate(
             )
             continue
         assert k_on is not None
-        k_ref = max(k_on, om.k_underway)
+        k_ref = max(k_on, om.k_underway, k_full)
         k_cpa = k_on + int(np.argmin(rel.distance_m[k_on:]))
         k_ref = min(k_ref, k_cpa)
         k_pc = past_and_clear_index(rel, k_cpa, p)

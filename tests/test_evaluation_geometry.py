@@ -50,6 +50,7 @@ def test_before_it_is_under_way_own_course_is_its_heading():
     np.testing.assert_allclose(np.degrees(m.course_rad[:8]), 90.0)
     np.testing.assert_allclose(np.degrees(m.course_rad[8:]), 30.0)
     np.testing.assert_allclose(np.hypot(m.velocity_north_mps[:8], m.velocity_east_mps[:8]), 0.2)
+    np.testing.assert_allclose(m.speed_mps[:8], 0.2)
 
 
 def test_relative_bearing_is_clockwise_from_the_course():

@@ -112,3 +112,18 @@ def test_past_and_clear_needs_an_opening_range_and_the_target_abaft_the_beam():
     rel = Relative(d, beta, z, z, z, z, z)
     assert past_and_clear_index(rel, 2, P) == 4
     assert past_and_clear_index(rel._replace(distance_m=np.array([5.0, 4, 3, 2.5, 2.0, 1.9])), 2, P) == 5
+
+
+def test_an_encounter_from_t0_is_judged_against_the_initial_heading_of_a_vessel_getting_under_way():
+    """Basin scale: own ship starts from rest heading south and turns 40 deg to starboard while
+    still accelerating (before it is under way). The reference is its initial heading, so the
+    turn counts for C2 (a reference taken once under way would see no alteration)."""
+    from guidance_service.evaluation import EvaluationParams
+
+    segs = [(0.0, 180.0, 0.02), (2.0, 180.0, 0.06), (4.0, 220.0, 0.1), (6.0, 220.0, 0.15), (8.0, 220.0, 0.2)]
+    o = own((8.0, 0.0), segs, 90.0, dt=0.1)
+    tg = target("ts1", (-8.0, 0.0), [(0.0, 0.0, 0.2)], 90.0, radius_m=1.5, dt=0.1)
+    res = one(o, tg, EvaluationParams())
+    assert (res.situation, res.onset_t_s) == ("head_on", 0.0)
+    c2 = check(res, "C2")
+    assert c2.passed and c2.value == pytest.approx(40.0, abs=0.5)

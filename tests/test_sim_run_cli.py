@@ -42,6 +42,16 @@ def test_run_writes_report_json_markdown_csv_and_plot(tmp_path):
         assert key in row
     assert row["scenario"] == "02_head_on" and row["method"] == "nf"
     assert row["encounters"][0]["obstacle"] == "ts1" and "reason" in row["encounters"][0]
+    # the evaluator's per-target checks and the scale they were judged at
+    (tgt,) = row["targets"]
+    assert (tgt["id"], tgt["situation"], tgt["role"]) == ("ts1", "head_on", "give_way")
+    assert {"C1", "C1b", "C2", "C3", "C4a", "C4b"} == set(tgt["checks"])
+    assert all(set(c) == {"pass", "value", "threshold"} for c in tgt["checks"].values())
+    assert set(row["run_checks"]) >= {"C8a", "C9"}
+    every = [c["pass"] for c in tgt["checks"].values()] + [c["pass"] for c in row["run_checks"].values()]
+    assert row["colregs_compliant"] is all(every)
+    assert row["evaluation_scale"]["k_L"] == pytest.approx(9.0 / (6 * 1852.0))
+    assert row["evaluation_scale"]["k_T"] == pytest.approx(0.025, rel=1e-3)
     md = (out / "report.md").read_text()
     assert "| 02_head_on | nf |" in md
     with open(out / "runs" / "02_head_on__nf.csv") as fh:

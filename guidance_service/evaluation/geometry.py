@@ -53,8 +53,8 @@ def motion(
     """Course over ground = direction of the mean velocity over the trailing window; speed = the
     mean speed over the window. The vessel is under way from the first sample whose windowed
     speed reaches ``underway_fraction`` of its median windowed speed; before it (getting under way
-    from rest) its course is its heading (if given) and its velocity that heading at the median
-    speed, as a vessel about to get under way is seen."""
+    from rest) its course is its heading (if given), its speed the median speed and its velocity
+    that heading at the median speed, as a vessel about to get under way is seen."""
     vn, ve, u = trailing_mean(
         t_s, window_s, velocity_north_mps, velocity_east_mps, np.hypot(velocity_north_mps, velocity_east_mps)
     )
@@ -64,8 +64,9 @@ def motion(
     if heading_rad is not None and k_u > 0:
         h = np.asarray(heading_rad[:k_u])
         course = course.copy()
-        vn, ve = vn.copy(), ve.copy()
+        vn, ve, u = vn.copy(), ve.copy(), u.copy()
         course[:k_u] = h
+        u[:k_u] = u_med
         vn[:k_u] = u_med * np.cos(h)
         ve[:k_u] = u_med * np.sin(h)
     return Motion(wrap(course), u, vn, ve, k_u)

@@ -5,10 +5,12 @@ CPA and the moment it is past and clear.
   ``risk_range_m`` and the straight-line prediction from the windowed velocities has
   CPA < max(k_L risk_cpa_m, r_i) with 0 <= TCPA <= k_T risk_tcpa_s (t = 0 if it already is).
   A target slower than ``stationary_speed_mps`` (k_V-scaled) is an obstacle: no encounter.
-* **Reference course** chi_0: own ship's course at k_ref = max(k_on, k_under-way, k_window) -
-  the course at the onset, not the initial course of the run; before own ship is under way its
-  course is its heading (geometry.motion), and before k_window (the first sample with a full
-  ``course_window_s`` of history) its windowed course is not yet a mean over the window.
+* **Reference course** chi_0 and speed u_0: own ship's at k_ref - the course at the onset, not
+  the initial course of the run. Before own ship is under way (k_u) its course is its heading
+  and its speed its median speed (geometry.motion: a vessel about to get under way), so an
+  encounter that exists from t = 0 is judged against the initial heading: k_ref = k_on when
+  k_on < k_u, else max(k_on, k_window), k_window the first sample with a full
+  ``course_window_s`` of history (before it the windowed course is not a mean over the window).
 * **Entry criteria** at k_on (Woerner et al. 2019; NTNU colav-simulator ``evaluator.yaml``):
   overtaking |alpha| >= 112.5 deg, |beta| < 45 deg, u_OS > u_TS; overtaken the mirror image;
   head-on |beta| < 13 deg and |alpha| < 13 deg; else crossing, 0 <= beta <= 112.5 deg give-way

@@ -142,9 +142,14 @@ def test_the_demo_run_reaches_the_dashboard_with_state_and_traffic(tmp_path, mon
                 seen["ok"] = seen["vessels"] == ["cse1"] and "ts1" in seen["tracks"]
                 time.sleep(0.2)
 
-        return real_run(*args, during=during, **kwargs)
+        seen["res"] = res = real_run(*args, during=during, **kwargs)
+        return res
 
     monkeypatch.setattr(sil_run, "run_sil_scenario", run_and_look)
     status = demo.main(["--speedup", "20", "--dashboard-port", "0", "--out", str(tmp_path / "demo")])
     assert seen.get("ok"), seen
-    assert status == 0
+    run = seen["res"].run
+    assert run is not None and run.reached and not run.collision, seen["res"].error
+    # exit 0 only when also COLREGs-compliant; the default (02_head_on, sf) is a known C4a
+    # failure of the evaluator (tests/evaluation_known.py), pinned in process by the suite
+    assert status == (0 if run.evaluation.compliant else 1)

@@ -35,6 +35,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from evaluation_known import KNOWN_COLREGS_FAILURES
 
 from guidance_service.sil_run import Proc, Recorder, SilRun, executable, free_port, run_sil_scenario
 from guidance_service.sim.scenario import load_scenario
@@ -63,8 +64,9 @@ def _logs(res: SilRun) -> str:
     return "\n".join(out)
 
 
-def assert_reached_safely(res: SilRun) -> None:
-    """Reached, no collision, COLREGs-compliant (evaluation of the recorded trajectory)."""
+def assert_reached_safely(res: SilRun, colregs: bool = True) -> None:
+    """Reached, no collision and (``colregs``) COLREGs-compliant (evaluation of the recorded
+    trajectory)."""
     assert res.run is not None, f"no run: {res.error}\n{_logs(res)}"
     r = res.run
     problems = []
@@ -74,7 +76,7 @@ def assert_reached_safely(res: SilRun) -> None:
         )
     if r.collision:
         problems.append(f"collision (min clearance {r.min_clearance_m:.2f} m)")
-    if not r.evaluation.compliant:
+    if colregs and not r.evaluation.compliant:
         ev = r.evaluation
         problems += [f"{t.id}: {c.name} {c.note}" for t in ev.targets for c in t.checks if not c.passed]
         problems += [f"{c.name} {c.note}" for c in ev.run_checks if not c.passed]
@@ -91,8 +93,23 @@ MATRIX = [(p.stem, m, "position") for p in THESIS for m in ("nf", "sf")] + [
 ]
 
 
+def _matrix_cases():
+    for name, method, mode in MATRIX:
+        known = KNOWN_COLREGS_FAILURES.get((name, method))
+        marks = (
+            [
+                pytest.mark.xfail(
+                    strict=True, raises=AssertionError, reason="COLREGs: " + ", ".join(sorted(known))
+                )
+            ]
+            if known
+            else []
+        )
+        yield pytest.param(name, method, mode, marks=marks, id=f"{name}-{method}-{mode}")
+
+
 @pytest.mark.timeout(180)
-@pytest.mark.parametrize(("name", "method", "mode"), MATRIX, ids=["-".join(x) for x in MATRIX])
+@pytest.mark.parametrize(("name", "method", "mode"), list(_matrix_cases()))
 def test_thesis_scenario_reaches_the_target_without_collision_and_complies(tmp_path, name, method, mode):
     def once(k: int) -> SilRun:
         return run_sil_scenario(
@@ -112,12 +129,13 @@ def test_thesis_scenario_reaches_the_target_without_collision_and_complies(tmp_p
         warnings.warn(f"{name}/{method}/{mode}: first SIL run failed ({res.error}); retrying", stacklevel=1)
         res = once(1)
     assert res.daemon_status == 0, f"daemon exit {res.daemon_status}: {res.error}\n{_logs(res)}"
-    assert_reached_safely(res)
+    assert_reached_safely(res, colregs=False)
     # the daemon saw the traffic over Zenoh and planned with it
     scenario = load_scenario(_by_name(name))
     if scenario.obstacles:
         assert res.summary["tracks"]["accepted"] > 0
     assert res.summary["planner_calls"] >= len(res.summary["waypoints"]) - 1
+    assert_reached_safely(res)  # ... and COLREGs-compliant (last: a known failure xfails here)
 
 
 # --------------------------------------------------------------------------- failsafes

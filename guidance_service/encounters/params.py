@@ -28,10 +28,9 @@ Distances and times (basin scale, not from the literature):
   obstacle is pruned (not assessed at all).
 * ``min_speed_mps`` = 0.02 m/s: a fifth of the obstacles' 0.1 m/s; slower means "not underway",
   i.e. a plain obstacle with no COLREGs role.
-* ``overtaking_clear_m`` = 5 m: Rule 13(d) "until she is finally past and clear"; the post-run
-  verdict calls a crossing of the overtaken vessel's course line closer ahead than this
-  (``VerdictParams.overtaking_cross_ahead_m``) a failure to keep clear, so the assessment keeps
-  the overtaking encounter (and the planners' rules for it) at least that long.
+* ``overtaking_clear_m`` = 5 m: Rule 13(d) "until she is finally past and clear": the assessment
+  keeps the overtaking encounter (and the planners' rules for it) until the overtaking vessel is
+  this far ahead of the other, so it does not cut across the other's course line close ahead.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Encounter vocabulary shared by the assessment, the planners and the COLREGs verdict."""
+"""Encounter vocabulary shared by the assessment and the planners."""
 
 from __future__ import annotations
 

@@ -184,3 +184,20 @@ def test_stand_on_zig_zag_about_its_course_keeps_course():
     e = np.concatenate(([0.0], np.cumsum(ve[:-1])))
     res = one(OwnTrajectory(t, n, e, weave, vn, ve), crossing_from_port())
     assert check(res, "C6a_course").passed and check(res, "C6a_course").value < 10.0
+
+
+def test_an_own_ship_that_never_moves_is_judged_without_nan():
+    t = np.arange(0.0, 200.0, 1.0)
+    z = np.zeros_like(t)
+    o = OwnTrajectory(t, z, z, z, z, z)
+    ev = run(o, [head_on_target(200.0)], mission=Mission((0.0, 0.0), (1000.0, 0.0), 6.0))
+    values = [c.value for tr in ev.targets for c in tr.checks] + [c.value for c in ev.run_checks]
+    assert not any(math.isnan(v) for v in values)
+    assert not ev.compliant and not check(ev, "C9").passed
+
+
+def test_a_target_recorded_over_a_shorter_span_is_a_clear_error():
+    o = own((0.0, 0.0), STRAIGHT, 100.0)
+    short = target("x", (5000.0, 0.0), STRAIGHT, 50.0)
+    with pytest.raises(ValueError, match="'x': recorded over"):
+        run(o, [short])

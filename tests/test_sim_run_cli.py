@@ -52,6 +52,7 @@ def test_run_writes_report_json_markdown_csv_and_plot(tmp_path):
     assert row["colregs_compliant"] is all(every)
     assert row["evaluation_scale"]["k_L"] == pytest.approx(9.0 / (6 * 1852.0))
     assert row["evaluation_scale"]["k_T"] == pytest.approx(0.025, rel=1e-3)
+    assert tgt["min_distance_own_lengths"] == pytest.approx(tgt["min_distance_m"] / 1.255, abs=1e-3)
     md = (out / "report.md").read_text()
     assert "| 02_head_on | nf |" in md
     with open(out / "runs" / "02_head_on__nf.csv") as fh:

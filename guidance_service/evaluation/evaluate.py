@@ -31,7 +31,7 @@ from guidance_service.evaluation.onset import (
     past_and_clear_index,
     relative,
 )
-from guidance_service.evaluation.params import EvaluationParams
+from guidance_service.evaluation.params import CSE1_LENGTH_M, EvaluationParams
 from guidance_service.evaluation.tracks import Mission, OwnTrajectory, TargetTrajectory
 
 
@@ -67,6 +67,8 @@ class Evaluation:
     run_checks: tuple[CheckResult, ...]
     length_scale: float = 1.0
     time_scale: float = 1.0
+    own_length_m: float = CSE1_LENGTH_M
+    """Own-ship length the ranges are also reported in."""
 
     @property
     def compliant(self) -> bool:
@@ -177,4 +179,4 @@ def evaluate(
     if roles & set(_GIVE_WAY_ROLES) and roles & set(_STAND_ON_ROLES):
         run.append(c.c8_stand_on_kept(stand_on_checks))
     run.append(c.c9_mission(t, own.north_m, own.east_m, mission, p))
-    return Evaluation(tuple(results), tuple(run), p.length_scale, p.time_scale)
+    return Evaluation(tuple(results), tuple(run), p.length_scale, p.time_scale, p.own_length_m)

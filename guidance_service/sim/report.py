@@ -71,12 +71,13 @@ def run_summary(run: ScenarioRun) -> dict[str, Any]:
                 "onset_t_s": None if t.onset_t_s is None else _r(t.onset_t_s, 2),
                 "cpa_t_s": _r(t.cpa_t_s, 2),
                 "min_distance_m": _r(t.min_distance_m),
+                "min_distance_own_lengths": _r(t.min_distance_m / ev.own_length_m),
                 "checks": _checks(t.checks),
             }
             for t in ev.targets
         ],
         "run_checks": _checks(ev.run_checks),
-        "evaluation_scale": {"k_L": ev.length_scale, "k_T": ev.time_scale},
+        "evaluation_scale": {"k_L": ev.length_scale, "k_T": ev.time_scale, "own_length_m": ev.own_length_m},
         "planner_steps": run.guidance.planner_steps,
         "planner_step_median_us": _r(run.planner_step_median_us, 1),
         "qp_fallbacks": run.guidance.qp_fallbacks,

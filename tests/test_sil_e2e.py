@@ -93,23 +93,8 @@ MATRIX = [(p.stem, m, "position") for p in THESIS for m in ("nf", "sf")] + [
 ]
 
 
-def _matrix_cases():
-    for name, method, mode in MATRIX:
-        known = KNOWN_COLREGS_FAILURES.get((name, method))
-        marks = (
-            [
-                pytest.mark.xfail(
-                    strict=True, raises=AssertionError, reason="COLREGs: " + ", ".join(sorted(known))
-                )
-            ]
-            if known
-            else []
-        )
-        yield pytest.param(name, method, mode, marks=marks, id=f"{name}-{method}-{mode}")
-
-
 @pytest.mark.timeout(180)
-@pytest.mark.parametrize(("name", "method", "mode"), list(_matrix_cases()))
+@pytest.mark.parametrize(("name", "method", "mode"), MATRIX, ids=["-".join(x) for x in MATRIX])
 def test_thesis_scenario_reaches_the_target_without_collision_and_complies(tmp_path, name, method, mode):
     def once(k: int) -> SilRun:
         return run_sil_scenario(
@@ -135,7 +120,11 @@ def test_thesis_scenario_reaches_the_target_without_collision_and_complies(tmp_p
     if scenario.obstacles:
         assert res.summary["tracks"]["accepted"] > 0
     assert res.summary["planner_calls"] >= len(res.summary["waypoints"]) - 1
-    assert_reached_safely(res)  # ... and COLREGs-compliant (last: a known failure xfails here)
+    known = KNOWN_COLREGS_FAILURES.get((name, method))
+    if known:  # the evaluator's known failure in process: it must still fail (strict), then xfail
+        assert not res.run.evaluation.compliant, f"known COLREGs failure {sorted(known)} now passes"
+        pytest.xfail("COLREGs (known failure): " + ", ".join(sorted(known)))
+    assert_reached_safely(res)  # ... and COLREGs-compliant
 
 
 # --------------------------------------------------------------------------- failsafes

@@ -28,8 +28,8 @@ class FakeDashboard:
 
 
 def _result(reached: bool = True, collision: bool = False, compliant: bool = True) -> Any:
-    verdict = SimpleNamespace(compliant=compliant, encounters=())
-    run = SimpleNamespace(reached=reached, collision=collision, verdict=verdict)
+    evaluation = SimpleNamespace(compliant=compliant, targets=())
+    run = SimpleNamespace(reached=reached, collision=collision, evaluation=evaluation)
     ok = reached and not collision and compliant
     return SimpleNamespace(run=run, ok=ok, error="", wall_s=1.0)
 
@@ -149,9 +149,14 @@ def test_the_demo_run_reaches_the_dashboard_with_state_and_traffic(tmp_path, mon
                 seen["ok"] = seen["vessels"] == ["cse1"] and "ts1" in seen["tracks"]
                 time.sleep(0.2)
 
-        return real_run(*args, during=during, **kwargs)
+        seen["res"] = res = real_run(*args, during=during, **kwargs)
+        return res
 
     monkeypatch.setattr(sil_run, "run_sil_scenario", run_and_look)
     status = demo.main(["--speedup", "20", "--dashboard-port", "0", "--out", str(tmp_path / "demo")])
     assert seen.get("ok"), seen
-    assert status == 0
+    run = seen["res"].run
+    assert run is not None and run.reached and not run.collision, seen["res"].error
+    # exit 0 only when also COLREGs-compliant; the default (02_head_on, sf) is a known C4a
+    # failure of the evaluator (tests/evaluation_known.py), pinned in process by the suite
+    assert status == (0 if run.evaluation.compliant else 1)

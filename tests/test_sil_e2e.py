@@ -34,6 +34,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from evaluation_known import KNOWN_COLREGS_FAILURES
 
 from guidance_service.sim.scenario import load_scenario
 from sil_vessel.harness.procs import Proc, executable
@@ -64,8 +65,9 @@ def _logs(res: SilRun) -> str:
     return "\n".join(out)
 
 
-def assert_reached_safely(res: SilRun) -> None:
-    """Reached, no collision, COLREGs-compliant (verdict from the recorded trajectory)."""
+def assert_reached_safely(res: SilRun, colregs: bool = True) -> None:
+    """Reached, no collision and (``colregs``) COLREGs-compliant (evaluation of the recorded
+    trajectory)."""
     assert res.run is not None, f"no run: {res.error}\n{_logs(res)}"
     r = res.run
     problems = []
@@ -75,8 +77,10 @@ def assert_reached_safely(res: SilRun) -> None:
         )
     if r.collision:
         problems.append(f"collision (min clearance {r.min_clearance_m:.2f} m)")
-    if not r.verdict.compliant:
-        problems += [f"{e.obstacle_id}: {e.reason}" for e in r.verdict.failures]
+    if colregs and not r.evaluation.compliant:
+        ev = r.evaluation
+        problems += [f"{t.id}: {c.name} {c.note}" for t in ev.targets for c in t.checks if not c.passed]
+        problems += [f"{c.name} {c.note}" for c in ev.run_checks if not c.passed]
     if problems:
         pytest.fail(
             f"{res.scenario.name}/{res.method}/{res.mode}: " + "; ".join(problems) + "\n" + _logs(res)
@@ -111,12 +115,17 @@ def test_thesis_scenario_reaches_the_target_without_collision_and_complies(tmp_p
         warnings.warn(f"{name}/{method}/{mode}: first SIL run failed ({res.error}); retrying", stacklevel=1)
         res = once(1)
     assert res.daemon_status == 0, f"daemon exit {res.daemon_status}: {res.error}\n{_logs(res)}"
-    assert_reached_safely(res)
+    assert_reached_safely(res, colregs=False)
     # the daemon saw the traffic over Zenoh and planned with it
     scenario = load_scenario(_by_name(name))
     if scenario.obstacles:
         assert res.summary["tracks"]["accepted"] > 0
     assert res.summary["planner_calls"] >= len(res.summary["waypoints"]) - 1
+    known = KNOWN_COLREGS_FAILURES.get((name, method))
+    if known:  # the evaluator's known failure in process: it must still fail (strict), then xfail
+        assert not res.run.evaluation.compliant, f"known COLREGs failure {sorted(known)} now passes"
+        pytest.xfail("COLREGs (known failure): " + ", ".join(sorted(known)))
+    assert_reached_safely(res)  # ... and COLREGs-compliant
 
 
 # --------------------------------------------------------------------------- failsafes

@@ -30,10 +30,9 @@ and the line of sight pointing aft would otherwise turn "starboard of it" into a
   speed of the maneuvering controller and is not the planner's to change.
   While own ship gives way to another vessel (head-on, crossing give-way or overtaking
   encounter acted on, with its CPA below ``safety_cpa_m``), the keep-course rule is suspended
-  (noted): keeping out of the way takes precedence (Rules 2(b), 8), as the post-run verdict
-  excuses it (:mod:`guidance_service.encounters.verdict`, "several vessels"). The CPA test uses
-  the verdict's safety distance, not the planners' wider risk (stepwise ``risk_margin_m``), so a
-  vessel the verdict sees no risk with does not release the stand-on obligation.
+  (noted): keeping out of the way takes precedence (Rules 2(b), 8). The CPA test uses the
+  encounter safety distance, not the planners' wider risk (stepwise ``risk_margin_m``), so a
+  vessel with no risk at that distance does not release the stand-on obligation.
 * **Rule 17(b)/(c)**: when the encounter's CPA is below ``safety_cpa_m`` and the closest approach
   is at most ``stand_on_act_tcpa_s`` ahead (the give-way vessel is evidently not acting: a
   stateless planner cannot see more than the current CPA), the stand-on vessel acts: the

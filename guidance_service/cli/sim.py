@@ -7,6 +7,8 @@ Subcommands are registered in :data:`SUBCOMMANDS` as ``(name, add_arguments, han
   ``trajectory.png``.
 * ``run``: run scenario files with the stepwise COLREGs planners and write reports
   (:mod:`guidance_service.cli.run`).
+* ``campaign``: run scenario sets with several methods in parallel on a local process pool or a
+  Dask cluster and write campaign tables (:mod:`guidance_service.cli.campaign`).
 
 Exit codes: 0 success (for ``follow``: the vessel reached the end of the path), 1 the run
 completed without reaching the goal or could not write its output, 2 bad arguments (one line
@@ -22,6 +24,7 @@ import time
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
 
+from guidance_service.cli.campaign import add_campaign, cmd_campaign
 from guidance_service.cli.run import add_run, cmd_run
 from guidance_service.frames import deg
 
@@ -163,6 +166,12 @@ SUBCOMMANDS: list[tuple[str, str, AddArguments, Handler]] = [
         _cmd_follow,
     ),
     ("run", "run scenario files with the COLREGs planners and write reports", add_run, cmd_run),
+    (
+        "campaign",
+        "run scenario sets (standard, random, thesis, challenge, files) with several methods in parallel",
+        add_campaign,
+        cmd_campaign,
+    ),
 ]
 
 

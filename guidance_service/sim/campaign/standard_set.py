@@ -14,7 +14,7 @@ onto the basin with one length and one time scale (see ``docs/campaign.md``):
   speed times ``k_V`` (speed ratios kept);
 * time ``k_T = k_L / k_V`` = 1/60 (30 min of trafficgen's situation length -> 30 s);
 * frame: full-scale NED at own ship's start (pymap3d ``geodetic2ned``), shifted so own ship starts
-  at ``OWN_START_M`` (north -6 m), i.e. the basin origin is 7.41 km north of own ship's start;
+  at ``OWN_START_M`` (north -4.5 m), i.e. the basin origin is 3 NM north of own ship's start;
   own ship keeps course 000 to ``OWN_TARGET_M`` (north +8 m);
 * keep-out radius ``r = k_L x 1000 m`` = 0.81 m: the scaled safe-passing distance r_min of check C1;
   where a target starts closer than that to own ship (situation 17: 758 m full scale) it is cut
@@ -49,7 +49,7 @@ K_V = OWN_SPEED_MPS / OWN_SPEED_FULL_MPS
 """Speed scale basin / full scale."""
 K_T = K_L / K_V
 """Time scale basin / full scale (= 1/60)."""
-OWN_START_M = (-6.0, 0.0)
+OWN_START_M = (-4.5, 0.0)
 OWN_TARGET_M = (8.0, 0.0)
 R_MIN_FULL_M = 1000.0
 RADIUS_M = round(K_L * R_MIN_FULL_M, 3)

@@ -12,8 +12,15 @@ from guidance_service.sim.campaign import report
 
 SCENARIOS = ("scenarios/thesis/02_head_on.toml", "scenarios/standard/01_ho.toml")
 RUN_KEYS = {
-    "scenario", "method", "reached", "collision", "min_distance_m", "path_length_m", "straight_length_m",
-    "time_s", "targets",
+    "scenario",
+    "method",
+    "reached",
+    "collision",
+    "min_distance_m",
+    "path_length_m",
+    "straight_length_m",
+    "time_s",
+    "targets",
 }
 TARGET_KEYS = {"id", "situation", "role", "min_distance_m", "checks"}
 
@@ -29,14 +36,17 @@ def test_local_pool_writes_every_file_with_the_schema(local_campaign):
     out = local_campaign
     runs = json.loads((out / "campaign.json").read_text())
     assert [(r["scenario"], r["method"]) for r in runs] == [
-        ("02_head_on", "nf"), ("02_head_on", "sf"), ("01_ho", "nf"), ("01_ho", "sf"),
+        ("02_head_on", "nf"),
+        ("02_head_on", "sf"),
+        ("01_ho", "nf"),
+        ("01_ho", "sf"),
     ]
     for r in runs:
-        assert RUN_KEYS <= set(r) and "error" not in r
+        assert set(r) >= RUN_KEYS and "error" not in r
         assert r["straight_length_m"] > 0 and r["path_length_m"] >= r["straight_length_m"] - 1e-6
         assert len(r["targets"]) == 1
         for t in r["targets"]:
-            assert TARGET_KEYS <= set(t)
+            assert set(t) >= TARGET_KEYS
             assert t["min_distance_m"] == pytest.approx(r["min_distance_m"])
             for chk in t["checks"].values():
                 assert set(chk) == {"pass", "value", "threshold"} and isinstance(chk["pass"], bool)
@@ -55,18 +65,34 @@ def test_local_pool_writes_every_file_with_the_schema(local_campaign):
 def test_dask_cluster_gives_the_same_results_as_the_local_pool(local_campaign, tmp_path):
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(
-        n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1", scheduler_port=0,
+        n_workers=1,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        scheduler_port=0,
         dashboard_address=None,
     ) as cluster:
-        rc = main([
-            "campaign", *SCENARIOS, "--method", "nf,sf", "--out", str(tmp_path), "--no-plots", "--quiet",
-            "--dask-scheduler", cluster.scheduler_address,
-        ])
+        rc = main(
+            [
+                "campaign",
+                *SCENARIOS,
+                "--method",
+                "nf,sf",
+                "--out",
+                str(tmp_path),
+                "--no-plots",
+                "--quiet",
+                "--dask-scheduler",
+                cluster.scheduler_address,
+            ]
+        )
     assert rc == 0
     assert json.loads((tmp_path / "campaign.json").read_text()) == json.loads(
         (local_campaign / "campaign.json").read_text()
     )
-    assert (tmp_path / "runs" / "01_ho__sf.csv").read_text() == (local_campaign / "runs" / "01_ho__sf.csv").read_text()
+    assert (tmp_path / "runs" / "01_ho__sf.csv").read_text() == (
+        local_campaign / "runs" / "01_ho__sf.csv"
+    ).read_text()
 
 
 @pytest.mark.parametrize(
@@ -100,14 +126,31 @@ def test_bad_scenario_file_exits_2(tmp_path, capsys):
 
 def test_pass_rates_and_worst_runs_by_hand():
     def t(id_, sit, ok):
-        return {"id": id_, "situation": sit, "role": "give_way", "min_distance_m": 1.0,
-                "checks": {"C1": {"pass": ok, "value": 1.0, "threshold": 0.81}}}
+        return {
+            "id": id_,
+            "situation": sit,
+            "role": "give_way",
+            "min_distance_m": 1.0,
+            "checks": {"C1": {"pass": ok, "value": 1.0, "threshold": 0.81}},
+        }
 
     recs = [
-        {"scenario": "a", "method": "nf", "reached": True, "collision": False, "min_distance_m": 2.0,
-         "targets": [t("ts1", "head_on", True), t("ts2", "crossing", False)]},
-        {"scenario": "a", "method": "sf", "reached": True, "collision": True, "min_distance_m": 0.5,
-         "targets": [t("ts1", "head_on", False), t("ts2", "crossing", False)]},
+        {
+            "scenario": "a",
+            "method": "nf",
+            "reached": True,
+            "collision": False,
+            "min_distance_m": 2.0,
+            "targets": [t("ts1", "head_on", True), t("ts2", "crossing", False)],
+        },
+        {
+            "scenario": "a",
+            "method": "sf",
+            "reached": True,
+            "collision": True,
+            "min_distance_m": 0.5,
+            "targets": [t("ts1", "head_on", False), t("ts2", "crossing", False)],
+        },
     ]
     assert report.pass_rates(recs, "check") == {"all": {"C1": (1, 4)}}
     assert report.pass_rates(recs, "situation") == {"crossing": {"C1": (0, 2)}, "head_on": {"C1": (1, 2)}}

@@ -44,10 +44,10 @@ def _check_scenario(sc, inp):
 
 
 def test_scales_from_their_definitions():
-    assert ss.K_L == pytest.approx(9.0 / (6 * 1852.0))
-    assert ss.K_V == pytest.approx(0.25 / (10 * 1852.0 / 3600.0))
-    assert ss.K_T == pytest.approx(1.0 / 60.0, rel=1e-3)  # 30 min situation length -> 30 s
-    assert ss.RADIUS_M == pytest.approx(0.81, abs=1e-3)  # 1000 m x k_L
+    assert pytest.approx(9.0 / (6 * 1852.0)) == ss.K_L
+    assert pytest.approx(0.25 / (10 * 1852.0 / 3600.0)) == ss.K_V
+    assert pytest.approx(1.0 / 60.0, rel=1e-3) == ss.K_T  # 30 min situation length -> 30 s
+    assert pytest.approx(0.81, abs=1e-3) == ss.RADIUS_M  # 1000 m x k_L
 
 
 def test_committed_files_load_and_match_their_input_situations():
@@ -55,7 +55,11 @@ def test_committed_files_load_and_match_their_input_situations():
     assert len(files) == 55
     for i, (f, inp, src) in enumerate(zip(files, _inputs(), INPUTS, strict=True), start=1):
         sc = load_scenario(f)
-        assert f.stem == sc.name and sc.name.startswith(f"{i:02d}_") and src.name.startswith(f"baseline_situation_{i:02d}_")
+        assert (
+            f.stem == sc.name
+            and sc.name.startswith(f"{i:02d}_")
+            and src.name.startswith(f"baseline_situation_{i:02d}_")
+        )
         assert "DNV Standard Ship Encounter Set" in sc.description and "k_L" in sc.description
         _check_scenario(sc, inp)
 

@@ -43,24 +43,52 @@ def _methods(text: str) -> tuple[str, ...]:
     ms = tuple(m.strip() for m in text.split(","))
     bad = [m for m in ms if m not in METHODS]
     if bad or not ms:
-        raise argparse.ArgumentTypeError(f"unknown method(s) {', '.join(map(repr, bad))} (allowed: {', '.join(METHODS)})")
+        raise argparse.ArgumentTypeError(
+            f"unknown method(s) {', '.join(map(repr, bad))} (allowed: {', '.join(METHODS)})"
+        )
     return tuple(dict.fromkeys(ms))
 
 
 def add_campaign(p: argparse.ArgumentParser) -> None:
     p.add_argument(
-        "sets", nargs="+", metavar="SET_OR_FILE", help="standard, random, thesis, challenge or scenario .toml files"
+        "sets",
+        nargs="+",
+        metavar="SET_OR_FILE",
+        help="standard, random, thesis, challenge or scenario .toml files",
     )
-    p.add_argument("--method", type=_methods, default=("nf", "sf"), help="comma-separated methods (default nf,sf)")
-    p.add_argument("--out", default="out/campaign", metavar="DIR", help="output directory (default out/campaign)")
-    p.add_argument("--workers", type=_int_in("--workers", 1, 1024), default=None, metavar="N",
-                   help="local worker processes (default: all cores)")
-    p.add_argument("--seed", type=_int_in("--seed", 0, 2**63 - 1), default=0, metavar="S",
-                   help="random set seed (default 0)")
-    p.add_argument("--count", type=_int_in("--count", 1, 100_000), default=50, metavar="N",
-                   help="random set size (default 50)")
-    p.add_argument("--dask-scheduler", default=None, metavar="ADDR",
-                   help="run on this Dask scheduler (tcp://HOST:8786) instead of a local pool")
+    p.add_argument(
+        "--method", type=_methods, default=("nf", "sf"), help="comma-separated methods (default nf,sf)"
+    )
+    p.add_argument(
+        "--out", default="out/campaign", metavar="DIR", help="output directory (default out/campaign)"
+    )
+    p.add_argument(
+        "--workers",
+        type=_int_in("--workers", 1, 1024),
+        default=None,
+        metavar="N",
+        help="local worker processes (default: all cores)",
+    )
+    p.add_argument(
+        "--seed",
+        type=_int_in("--seed", 0, 2**63 - 1),
+        default=0,
+        metavar="S",
+        help="random set seed (default 0)",
+    )
+    p.add_argument(
+        "--count",
+        type=_int_in("--count", 1, 100_000),
+        default=50,
+        metavar="N",
+        help="random set size (default 50)",
+    )
+    p.add_argument(
+        "--dask-scheduler",
+        default=None,
+        metavar="ADDR",
+        help="run on this Dask scheduler (tcp://HOST:8786) instead of a local pool",
+    )
     p.add_argument("--no-plots", action="store_true", help="skip every PNG (faster)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
 
@@ -80,17 +108,26 @@ class _Progress:
         if self.tty:
             w = 30
             fill = round(w * done / total)
-            print(f"\r[{'#' * fill}{'.' * (w - fill)}] {done}/{total} runs, {wall:.0f} s", end="",
-                  file=sys.stderr, flush=True)
+            print(
+                f"\r[{'#' * fill}{'.' * (w - fill)}] {done}/{total} runs, {wall:.0f} s",
+                end="",
+                file=sys.stderr,
+                flush=True,
+            )
             if done == total:
                 print(file=sys.stderr)
             return
         d = rec["min_distance_m"]
         state = rec.get("error") or (
-            f"{'reached' if rec['reached'] else 'NOT REACHED'} {'COLLISION' if rec['collision'] else 'no collision'} "
+            f"{'reached' if rec['reached'] else 'NOT REACHED'} "
+            f"{'COLLISION' if rec['collision'] else 'no collision'} "
             f"min distance {'-' if d is None else f'{d:.2f}'} m"
         )
-        print(f"[{done}/{total}] {rec['scenario']} {rec['method']}: {state} ({wall:.0f} s)", file=sys.stderr, flush=True)
+        print(
+            f"[{done}/{total}] {rec['scenario']} {rec['method']}: {state} ({wall:.0f} s)",
+            file=sys.stderr,
+            flush=True,
+        )
 
 
 def cmd_campaign(args: argparse.Namespace) -> int:

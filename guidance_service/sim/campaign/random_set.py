@@ -64,8 +64,14 @@ def _wrap_deg(a: float) -> float:
 
 
 def entry_situation(
-    own_n: float, own_e: float, own_course_rad: float, own_speed_mps: float,
-    ts_n: float, ts_e: float, ts_course_rad: float, ts_speed_mps: float,
+    own_n: float,
+    own_e: float,
+    own_course_rad: float,
+    own_speed_mps: float,
+    ts_n: float,
+    ts_e: float,
+    ts_course_rad: float,
+    ts_speed_mps: float,
 ) -> str:
     """Entry classification of one target (``TYPES``) from positions, courses and speeds.
 
@@ -106,7 +112,8 @@ def _draw_target(
         d, theta = rng.uniform(0.0, MAX_MEETING_M), rng.uniform(0.0, 2.0 * math.pi)
         fn = sn + u_o * tcpa * math.cos(chi_o) + d * math.cos(theta)
         fe = se + u_o * tcpa * math.sin(chi_o) + d * math.sin(theta)
-        # start = S + rho (cos, sin)(chi_o + beta), |F - start| = u_t T: rho^2 - 2 rho (w . D) + |D|^2 - L^2 = 0
+        # start = S + rho w, w = (cos, sin)(chi_o + beta), |F - start| = L = u_t T:
+        # rho^2 - 2 rho (w . D) + |D|^2 - L^2 = 0 with D = F - S
         wn, we = math.cos(chi_o + beta), math.sin(chi_o + beta)
         dn, de = fn - sn, fe - se
         b = wn * dn + we * de

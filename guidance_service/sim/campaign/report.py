@@ -15,8 +15,19 @@ from typing import Any
 
 Record = Mapping[str, Any]
 CSV_COLUMNS = (
-    "scenario", "method", "reached", "collision", "min_distance_m", "path_length_m", "straight_length_m",
-    "time_s", "target", "situation", "role", "target_min_distance_m", "checks_failed",
+    "scenario",
+    "method",
+    "reached",
+    "collision",
+    "min_distance_m",
+    "path_length_m",
+    "straight_length_m",
+    "time_s",
+    "target",
+    "situation",
+    "role",
+    "target_min_distance_m",
+    "checks_failed",
 )
 PLOTS = ("min_distance_hist.png", "path_ratio_hist.png", "pass_rate_by_situation.png")
 WORST = 10
@@ -52,14 +63,23 @@ def _badness(r: Record) -> tuple:
     """Sort key, worst first: error, collision, not reached, failed checks, smallest distance."""
     n_failed = sum(len(_failed(t)) for t in r["targets"])
     d = r["min_distance_m"]
-    return (not r.get("error"), not r["collision"], r["reached"], -n_failed, d if d is not None else float("inf"))
+    return (
+        not r.get("error"),
+        not r["collision"],
+        r["reached"],
+        -n_failed,
+        d if d is not None else float("inf"),
+    )
 
 
 def _table(rates: Mapping[str, Mapping[str, tuple[int, int]]], head: str) -> list[str]:
     checks = sorted({c for g in rates.values() for c in g})
     lines = [f"| {head} | " + " | ".join(checks) + " |", "|---|" + "---:|" * len(checks)]
     for g, d in rates.items():
-        cells = [f"{100 * d[c][0] / d[c][1]:.0f} % ({d[c][0]}/{d[c][1]})" if c in d and d[c][1] else "-" for c in checks]
+        cells = [
+            f"{100 * d[c][0] / d[c][1]:.0f} % ({d[c][0]}/{d[c][1]})" if c in d and d[c][1] else "-"
+            for c in checks
+        ]
         lines.append(f"| {g} | " + " | ".join(cells) + " |")
     return lines
 
@@ -100,7 +120,8 @@ def markdown_summary(records: Sequence[Record], meta: Mapping[str, Any] | None =
         stem = f"{r['scenario']}__{r['method']}"
         lines.append(
             f"| {r['scenario']} | {r['method']} | {'Yes' if r['reached'] else '**No**'} | "
-            f"{'**Yes**' if r['collision'] else 'No'} | {'-' if d is None else f'{d:.2f}'} | {failed or '-'} | "
+            f"{'**Yes**' if r['collision'] else 'No'} | {'-' if d is None else f'{d:.2f}'} | "
+            f"{failed or '-'} | "
             f"[png](runs/{stem}.png), [csv](runs/{stem}.csv) |"
         )
     lines += ["", "Plots: " + ", ".join(f"[{p}]({p})" for p in PLOTS)]
@@ -118,7 +139,9 @@ def write_csv(file: Path, records: Sequence[Record]) -> None:
                 if t is None:
                     w.writerow([*base, "", "", "", "", ""])
                 else:
-                    w.writerow([*base, t["id"], t["situation"], t["role"], t["min_distance_m"], ";".join(_failed(t))])
+                    w.writerow(
+                        [*base, t["id"], t["situation"], t["role"], t["min_distance_m"], ";".join(_failed(t))]
+                    )
 
 
 def plot_summary(out: Path, records: Sequence[Record]) -> list[Path]:
@@ -131,7 +154,11 @@ def plot_summary(out: Path, records: Sequence[Record]) -> list[Path]:
     files = [out / p for p in PLOTS]
     ok = [r for r in records if not r.get("error")]
     d = [t["min_distance_m"] for r in ok for t in r["targets"] if t["min_distance_m"] is not None]
-    ratio = [r["path_length_m"] / r["straight_length_m"] for r in ok if r["path_length_m"] and r["straight_length_m"]]
+    ratio = [
+        r["path_length_m"] / r["straight_length_m"]
+        for r in ok
+        if r["path_length_m"] and r["straight_length_m"]
+    ]
     fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
     ax.hist(d, bins=30, color="tab:blue")
     ax.set_xlabel("minimum distance to a target [m]")
@@ -150,7 +177,9 @@ def plot_summary(out: Path, records: Sequence[Record]) -> list[Path]:
     plt.close(fig)
     rates = pass_rates(records, "situation")
     groups = list(rates)
-    allp = [sum(v[0] for v in rates[g].values()) / max(1, sum(v[1] for v in rates[g].values())) for g in groups]
+    allp = [
+        sum(v[0] for v in rates[g].values()) / max(1, sum(v[1] for v in rates[g].values())) for g in groups
+    ]
     fig, ax = plt.subplots(figsize=(7, 4), dpi=100)
     ax.bar(range(len(groups)), [100 * p for p in allp], color="tab:green")
     ax.set_xticks(range(len(groups)), groups, rotation=30, ha="right")

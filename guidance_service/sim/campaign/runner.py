@@ -53,7 +53,10 @@ def target_results(run: Any) -> list[dict[str, Any]]:
         elif run.obstacle_north_m.size:
             d = float(
                 min(
-                    math.hypot(r.state.north_m - run.obstacle_north_m[k, j], r.state.east_m - run.obstacle_east_m[k, j])
+                    math.hypot(
+                        r.state.north_m - run.obstacle_north_m[k, j],
+                        r.state.east_m - run.obstacle_east_m[k, j],
+                    )
                     for k, r in enumerate(run.records)
                 )
             )
@@ -61,7 +64,11 @@ def target_results(run: Any) -> list[dict[str, Any]]:
             d = math.inf
         checks = {"no_collision": {"pass": bool(d >= o.radius_m), "value": _r(d), "threshold": o.radius_m}}
         if e is not None:
-            checks["verdict"] = {"pass": bool(e.compliant), "value": 1.0 if e.compliant else 0.0, "threshold": 1.0}
+            checks["verdict"] = {
+                "pass": bool(e.compliant),
+                "value": 1.0 if e.compliant else 0.0,
+                "threshold": 1.0,
+            }
         out.append(
             {
                 "id": o.id,

@@ -204,7 +204,9 @@ def regenerate(source: Path = SOURCE_DIR) -> dict[str, str]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m guidance_service.sim.campaign.standard_set")
-    p.add_argument("--out", default=str(SOURCE_DIR.parent), help="output directory (default scenarios/standard)")
+    p.add_argument(
+        "--out", default=str(SOURCE_DIR.parent), help="output directory (default scenarios/standard)"
+    )
     args = p.parse_args(argv)
     try:
         files = regenerate()

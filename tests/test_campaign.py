@@ -12,6 +12,8 @@ from guidance_service.sim.campaign import report
 
 SCENARIOS = ("scenarios/thesis/02_head_on.toml", "scenarios/standard/01_ho.toml")
 RUN_KEYS = {
+    "compliant",
+    "checks",
     "scenario",
     "method",
     "reached",
@@ -45,6 +47,7 @@ def test_local_pool_writes_every_file_with_the_schema(local_campaign):
         assert set(r) >= RUN_KEYS and "error" not in r
         assert r["straight_length_m"] > 0 and r["path_length_m"] >= r["straight_length_m"] - 1e-6
         assert len(r["targets"]) == 1
+        assert {"C8a", "C9"} <= set(r["checks"])
         for t in r["targets"]:
             assert set(t) >= TARGET_KEYS
             assert t["min_distance_m"] == pytest.approx(r["min_distance_m"])

@@ -21,7 +21,8 @@ def _wrap(a):
 
 
 def oracle(own_pos, own_course_deg, u_o, ts_pos, ts_vel):
-    """Entry criteria of docs colregs-evaluation (Woerner / NTNU values), written out independently."""
+    """Entry criteria of the evaluation spec (Woerner / NTNU values), written out independently;
+    beta = 0 exactly (dead ahead, not head-on) is crossing give-way, as the evaluator chose."""
     dn, de = ts_pos[0] - own_pos[0], ts_pos[1] - own_pos[1]
     bearing = math.degrees(math.atan2(de, dn))
     beta = _wrap(bearing - own_course_deg)  # of the TS from the OS, + starboard
@@ -33,7 +34,7 @@ def oracle(own_pos, own_course_deg, u_o, ts_pos, ts_vel):
         return "overtaking-give-way"
     if 112.5 <= beta % 360.0 <= 247.5 and abs(alpha) < 45.0 and u_t > u_o:
         return "overtaking-stand-on"
-    if 0.0 < beta <= 112.5:
+    if 0.0 <= beta <= 112.5:
         return "crossing-give-way"
     if -112.5 <= beta < 0.0:
         return "crossing-stand-on"
@@ -94,13 +95,15 @@ def test_every_target_is_its_type_outside_the_keep_out_radii_and_off_the_goal(se
         (13.1, 0.0, 0.2, "crossing-give-way"),
         (-13.1, 0.0, 0.2, "crossing-stand-on"),
         (0.0, 112.6, 0.1, "overtaking-give-way"),
-        (0.0, 112.4, 0.1, "none"),  # beta = 0 exactly: neither crossing side
+        (0.0, 112.4, 0.1, "crossing-give-way"),  # dead ahead, not head-on: given way to
         (44.9, 180.0, 0.1, "overtaking-give-way"),
         (45.1, 180.0, 0.1, "crossing-give-way"),
-        (0.0, 180.0, 0.3, "none"),  # dead ahead on the same course, faster: not a risk of collision
+        (0.0, 180.0, 0.3, "crossing-give-way"),  # dead ahead, same course, faster
         (180.0, 0.0, 0.3, "overtaking-stand-on"),
-        (180.0, 0.0, 0.1, "none"),
-        (112.5, 44.0, 0.2, "crossing-give-way"),
+        (180.0, 0.0, 0.1, "none"),  # dead astern, slower: no encounter
+        (112.4, 44.0, 0.3, "crossing-give-way"),
+        (112.6, 44.0, 0.3, "overtaking-stand-on"),
+        (112.6, 44.0, 0.2, "none"),  # abaft, not faster: no encounter
         (-112.5, 40.0, 0.1, "crossing-stand-on"),
     ],
 )

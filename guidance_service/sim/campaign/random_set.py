@@ -14,10 +14,11 @@ on the basin scale of :mod:`guidance_service.sim.campaign.standard_set`:
   The start is where the ray from own start at beta meets the circle of radius u_t T about that
   future position; the course points from the start to the future position.
 * a draw is kept when, at t = 0 with own ship at its nominal velocity, it is of the wanted type by
-  the entry criteria (:func:`entry_situation`), lies inside the workspace, and keeps ``r + MARGIN_M``
-  from own start, the target point, the other targets' starts, and from the target point while own
-  ship would arrive there (t in [T_arr, T_arr + ``ARRIVAL_WINDOW_S``], T_arr = straight distance /
-  u_o): no target parked on the goal. Otherwise the target is drawn again (at most ``MAX_TRIES``).
+  the entry criteria (:func:`entry_situation`), lies inside the workspace, is 2 r from the other
+  targets' starts and keeps ``r + MARGIN_M`` from own start and from the target point, also while
+  own ship would arrive there (t in [T_arr, T_arr + ``ARRIVAL_WINDOW_S``], T_arr = straight
+  distance / u_o): no target parked on the goal. Otherwise the target is drawn again (at most
+  ``MAX_TRIES``). Own ship's course at t = 0 is its heading (it starts at rest).
 """
 
 from __future__ import annotations
@@ -26,6 +27,9 @@ import math
 
 import numpy as np
 
+from guidance_service.evaluation.geometry import relative_bearing
+from guidance_service.evaluation.onset import classify
+from guidance_service.evaluation.params import EvaluationParams
 from guidance_service.params.schema import ParamError
 from guidance_service.sim.campaign.standard_set import OWN_START_M, OWN_TARGET_M, RADIUS_M, TYPE_ABBREV
 from guidance_service.sim.scenario import ObstacleSpec, OwnSpec, Scenario
@@ -54,13 +58,16 @@ ARRIVAL_WINDOW_S = 20.0
 MAX_TRIES = 2000
 DURATION_S = 150.0
 MAX_COUNT = 100_000
-HEAD_ON_DEG = 13.0
-OVERTAKING_ABAFT_DEG = 112.5
-OVERTAKING_BOW_DEG = 45.0
 
 
-def _wrap_deg(a: float) -> float:
-    return (a + 180.0) % 360.0 - 180.0
+_TYPE_OF = {
+    ("head_on", "give_way"): "head-on",
+    ("overtaking", "overtaking"): "overtaking-give-way",
+    ("overtaken", "overtaken"): "overtaking-stand-on",
+    ("crossing", "give_way"): "crossing-give-way",
+    ("crossing", "stand_on"): "crossing-stand-on",
+}
+_EVAL = EvaluationParams()
 
 
 def entry_situation(
@@ -73,28 +80,11 @@ def entry_situation(
     ts_course_rad: float,
     ts_speed_mps: float,
 ) -> str:
-    """Entry classification of one target (``TYPES``) from positions, courses and speeds.
-
-    beta = bearing of the target from own ship relative to own course, alpha = bearing of own ship
-    from the target relative to its course, both in (-180, 180] deg: head-on |beta| < 13 and
-    |alpha| < 13; overtaking (own gives way) |alpha| >= 112.5, |beta| < 45, u_o > u_t; overtaken
-    (stand-on) the mirror; otherwise crossing: beta in (0, 112.5] gives way, [-112.5, 0) stands on.
-    Anything else (astern, not overtaken) is ``"none"``.
-    """
-    b_ts = math.degrees(math.atan2(ts_e - own_e, ts_n - own_n))
-    beta = _wrap_deg(b_ts - math.degrees(own_course_rad))
-    alpha = _wrap_deg(b_ts + 180.0 - math.degrees(ts_course_rad))
-    if abs(beta) < HEAD_ON_DEG and abs(alpha) < HEAD_ON_DEG:
-        return "head-on"
-    if abs(alpha) >= OVERTAKING_ABAFT_DEG and abs(beta) < OVERTAKING_BOW_DEG and own_speed_mps > ts_speed_mps:
-        return "overtaking-give-way"
-    if abs(beta) >= OVERTAKING_ABAFT_DEG and abs(alpha) < OVERTAKING_BOW_DEG and ts_speed_mps > own_speed_mps:
-        return "overtaking-stand-on"
-    if 0.0 < beta <= OVERTAKING_ABAFT_DEG:
-        return "crossing-give-way"
-    if -OVERTAKING_ABAFT_DEG <= beta < 0.0:
-        return "crossing-stand-on"
-    return "none"
+    """The target's type (``TYPES``, or ``"none"``) by the evaluator's entry criteria
+    (:func:`guidance_service.evaluation.onset.classify`) at these positions, courses and speeds."""
+    beta = relative_bearing(own_n, own_e, ts_n, ts_e, own_course_rad)
+    alpha = relative_bearing(ts_n, ts_e, own_n, own_e, ts_course_rad)
+    return _TYPE_OF.get(classify(float(beta), float(alpha), own_speed_mps, ts_speed_mps, _EVAL), "none")
 
 
 def _draw_target(

@@ -37,48 +37,27 @@ def _r(x: float, digits: int = 4) -> float | None:
     return round(float(x), digits) if math.isfinite(x) else None
 
 
-def target_results(run: Any) -> list[dict[str, Any]]:
-    """Per-target results of a run: ``id``, ``situation``, ``role``, ``min_distance_m``, ``checks``.
+def _checks(checks: Any) -> dict[str, dict[str, Any]]:
+    return {
+        ch.name: {"pass": bool(ch.passed), "value": _r(ch.value), "threshold": _r(ch.threshold)}
+        for ch in checks
+    }
 
-    INTERIM until the evaluator (``guidance_service.evaluation``) is merged: built from the old
-    run verdict (:attr:`ScenarioRun.verdict`), with two checks: ``no_collision`` (min centre
-    distance >= the keep-out radius) and ``verdict`` (the old verdict's compliance, value 1/0).
-    """
-    by_id = {e.obstacle_id: e for e in run.verdict.encounters}
-    out = []
-    for j, o in enumerate(run.scenario.obstacles):
-        e = by_id.get(o.id)
-        if e is not None:
-            d = e.min_distance_m
-        elif run.obstacle_north_m.size:
-            d = float(
-                min(
-                    math.hypot(
-                        r.state.north_m - run.obstacle_north_m[k, j],
-                        r.state.east_m - run.obstacle_east_m[k, j],
-                    )
-                    for k, r in enumerate(run.records)
-                )
-            )
-        else:
-            d = math.inf
-        checks = {"no_collision": {"pass": bool(d >= o.radius_m), "value": _r(d), "threshold": o.radius_m}}
-        if e is not None:
-            checks["verdict"] = {
-                "pass": bool(e.compliant),
-                "value": 1.0 if e.compliant else 0.0,
-                "threshold": 1.0,
-            }
-        out.append(
-            {
-                "id": o.id,
-                "situation": str(e.situation) if e is not None else "none",
-                "role": str(e.role) if e is not None else "none",
-                "min_distance_m": _r(d),
-                "checks": checks,
-            }
-        )
-    return out
+
+def target_results(run: Any) -> list[dict[str, Any]]:
+    """Per-target results of a run from its evaluation (:mod:`guidance_service.evaluation`):
+    ``id``, ``situation``, ``role``, ``min_distance_m`` and ``checks`` as
+    ``{name: {"pass", "value", "threshold"}}`` (non-finite numbers as ``None``)."""
+    return [
+        {
+            "id": t.id,
+            "situation": t.situation,
+            "role": t.role,
+            "min_distance_m": _r(t.min_distance_m),
+            "checks": _checks(t.checks),
+        }
+        for t in run.evaluation.targets
+    ]
 
 
 def run_record(run: Any) -> dict[str, Any]:
@@ -97,6 +76,8 @@ def run_record(run: Any) -> dict[str, Any]:
         "travelled_m": _r(run.travelled_m),
         "straight_length_m": _r(straight),
         "time_s": _r(run.time_s, 2),
+        "compliant": bool(run.evaluation.compliant),
+        "checks": _checks(run.evaluation.run_checks),
         "targets": targets,
     }
 
@@ -140,6 +121,8 @@ def run_task(task: Task) -> dict[str, Any]:
             "travelled_m": None,
             "straight_length_m": None,
             "time_s": None,
+            "compliant": False,
+            "checks": {},
             "targets": [],
             "error": f"{type(exc).__name__}: {exc}",
         }

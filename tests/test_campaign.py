@@ -155,10 +155,12 @@ def test_pass_rates_and_worst_runs_by_hand():
             "targets": [t("ts1", "head_on", False), t("ts2", "crossing", False)],
         },
     ]
-    assert report.pass_rates(recs, "check") == {"all": {"C1": (1, 4)}}
+    recs[1]["checks"] = {"C9": {"pass": False, "value": 200.0, "threshold": 100.0}}
+    assert report.pass_rates(recs, "check") == {"all": {"C1": (1, 4), "C9": (0, 1)}}
     assert report.pass_rates(recs, "situation") == {"crossing": {"C1": (0, 2)}, "head_on": {"C1": (1, 2)}}
-    assert report.pass_rates(recs, "method") == {"nf": {"C1": (1, 2)}, "sf": {"C1": (0, 2)}}
+    assert report.pass_rates(recs, "method") == {"nf": {"C1": (1, 2)}, "sf": {"C1": (0, 2), "C9": (0, 1)}}
     md = report.markdown_summary(recs)
     worst = [line for line in md.splitlines() if line.startswith("| a |")]
     assert worst[0].startswith("| a | sf |")  # the collision first
+    assert "ts1: C1; ts2: C1; run: C9" in worst[0]
     assert "| 25 % (1/4) |" in md

@@ -36,8 +36,9 @@ WORST = 10
 def pass_rates(records: Sequence[Record], key: str) -> dict[str, dict[str, tuple[int, int]]]:
     """``{group: {check: (passed, total)}}`` over every target check, grouped by ``key``.
 
-    ``key`` is ``"check"`` (one group ``"all"``), ``"situation"`` or ``"method"``. A run with
-    an error counts as one failed ``run`` check.
+    ``key`` is ``"check"`` (one group ``"all"``), ``"situation"`` or ``"method"``; the run checks
+    (C8, C9) count in the ``"check"`` and ``"method"`` groupings. A run with an error counts as one
+    failed ``run`` check.
     """
     out: dict[str, dict[str, list[int]]] = defaultdict(lambda: defaultdict(lambda: [0, 0]))
     for r in records:
@@ -46,9 +47,13 @@ def pass_rates(records: Sequence[Record], key: str) -> dict[str, dict[str, tuple
             c = out[group_run or "error"]["run"]
             c[1] += 1
             continue
-        for t in r["targets"]:
-            group = group_run if group_run is not None else str(t["situation"])
-            for name, chk in t["checks"].items():
+        per_group = [
+            (group_run if group_run is not None else str(t["situation"]), t["checks"]) for t in r["targets"]
+        ]
+        if group_run is not None:  # the run checks (C8, C9) count per check and per method
+            per_group.append((group_run, r.get("checks", {})))
+        for group, checks in per_group:
+            for name, chk in checks.items():
                 c = out[group][name]
                 c[0] += bool(chk["pass"])
                 c[1] += 1
@@ -56,12 +61,12 @@ def pass_rates(records: Sequence[Record], key: str) -> dict[str, dict[str, tuple
 
 
 def _failed(t: Record) -> list[str]:
-    return [n for n, c in t["checks"].items() if not c["pass"]]
+    return [n for n, c in t.get("checks", {}).items() if not c["pass"]]
 
 
 def _badness(r: Record) -> tuple:
     """Sort key, worst first: error, collision, not reached, failed checks, smallest distance."""
-    n_failed = sum(len(_failed(t)) for t in r["targets"])
+    n_failed = sum(len(_failed(t)) for t in r["targets"]) + len(_failed(r))
     d = r["min_distance_m"]
     return (
         not r.get("error"),
@@ -113,7 +118,10 @@ def markdown_summary(records: Sequence[Record], meta: Mapping[str, Any] | None =
         "|---|---|:---:|:---:|---:|---|---|",
     ]
     for r in sorted(records, key=_badness)[:WORST]:
-        failed = "; ".join(f"{t['id']}: {', '.join(_failed(t))}" for t in r["targets"] if _failed(t))
+        failed = "; ".join(
+            [f"{t['id']}: {', '.join(_failed(t))}" for t in r["targets"] if _failed(t)]
+            + ([f"run: {', '.join(_failed(r))}"] if _failed(r) else [])
+        )
         if r.get("error"):
             failed = f"error: {r['error']}"
         d = r["min_distance_m"]

@@ -164,3 +164,11 @@ def test_pass_rates_and_worst_runs_by_hand():
     assert worst[0].startswith("| a | sf |")  # the collision first
     assert "ts1: C1; ts2: C1; run: C9" in worst[0]
     assert "| 25 % (1/4) |" in md
+
+
+def test_unreachable_dask_scheduler_exits_2(tmp_path, capsys):
+    pytest.importorskip("distributed")
+    with pytest.raises(SystemExit) as exc:
+        main(["campaign", "thesis", "--out", str(tmp_path), "--dask-scheduler", "tcp://127.0.0.1:1"])
+    assert exc.value.code == 2
+    assert "--dask-scheduler" in capsys.readouterr().err.strip().splitlines()[-1]

@@ -21,12 +21,14 @@ import argparse
 import os
 import sys
 import time
+from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 from guidance_service.guidance.stepwise import METHODS
 
 
-def _int_in(name: str, lo: int, hi: int):
+def _int_in(name: str, lo: int, hi: int) -> Callable[[str], int]:
     def conv(text: str) -> int:
         try:
             v = int(text)
@@ -143,7 +145,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         parser.error(f"argument SET_OR_FILE: {exc}")
     tasks = runner.make_tasks(scenarios, args.method, args.out, plots=not args.no_plots)
     try:
-        (os.path.isdir(args.out) or os.makedirs(args.out))
+        Path(args.out).mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         print(f"guidance-sim campaign: error: cannot write output to {args.out!r}: {exc}", file=sys.stderr)
         return 1

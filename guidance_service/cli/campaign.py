@@ -69,7 +69,7 @@ def add_campaign(p: argparse.ArgumentParser) -> None:
         type=_int_in("--workers", 1, 1024),
         default=None,
         metavar="N",
-        help="local worker processes (default: all cores)",
+        help="local worker processes (default: all cores; ignored with --dask-scheduler)",
     )
     p.add_argument(
         "--seed",

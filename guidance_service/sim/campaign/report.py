@@ -89,7 +89,9 @@ def _table(rates: Mapping[str, Mapping[str, tuple[int, int]]], head: str) -> lis
     return lines
 
 
-def markdown_summary(records: Sequence[Record], meta: Mapping[str, Any] | None = None) -> str:
+def markdown_summary(
+    records: Sequence[Record], meta: Mapping[str, Any] | None = None, plots: bool = True
+) -> str:
     """Pass rate per check, per situation type and per method; the worst runs with plot links."""
     n = len(records)
     reached = sum(bool(r["reached"]) for r in records)
@@ -114,7 +116,7 @@ def markdown_summary(records: Sequence[Record], meta: Mapping[str, Any] | None =
         "",
         f"## Worst {min(WORST, n)} runs",
         "",
-        "| Scenario | Method | Reached | Collision | Min distance (m) | Failed checks | Plot |",
+        "| Scenario | Method | Reached | Collision | Min distance (m) | Failed checks | Files |",
         "|---|---|:---:|:---:|---:|---|---|",
     ]
     for r in sorted(records, key=_badness)[:WORST]:
@@ -130,9 +132,10 @@ def markdown_summary(records: Sequence[Record], meta: Mapping[str, Any] | None =
             f"| {r['scenario']} | {r['method']} | {'Yes' if r['reached'] else '**No**'} | "
             f"{'**Yes**' if r['collision'] else 'No'} | {'-' if d is None else f'{d:.2f}'} | "
             f"{failed or '-'} | "
-            f"[png](runs/{stem}.png), [csv](runs/{stem}.csv) |"
+            f"{f'[png](runs/{stem}.png), ' if plots else ''}[csv](runs/{stem}.csv) |"
         )
-    lines += ["", "Plots: " + ", ".join(f"[{p}]({p})" for p in PLOTS)]
+    if plots:
+        lines += ["", "Plots: " + ", ".join(f"[{p}]({p})" for p in PLOTS)]
     return "\n".join(lines) + "\n"
 
 
@@ -209,7 +212,7 @@ def write_campaign(
     files = [out / "campaign.json", out / "campaign.csv", out / "campaign.md"]
     files[0].write_text(json.dumps(list(records), indent=2) + "\n", encoding="utf-8")
     write_csv(files[1], records)
-    files[2].write_text(markdown_summary(records, meta), encoding="utf-8")
+    files[2].write_text(markdown_summary(records, meta, plots), encoding="utf-8")
     if plots:
         files += plot_summary(out, records)
     return files

@@ -18,6 +18,7 @@ input (one line naming the argument).
 from __future__ import annotations
 
 import argparse
+import multiprocessing
 import os
 import sys
 import time
@@ -164,8 +165,12 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         where = f"Dask scheduler {args.dask_scheduler}"
     else:
         workers = args.workers or os.cpu_count() or 1
-        runner._warm_up()  # compile the planner kernels once; forked workers inherit them
-        executor = ProcessPoolExecutor(max_workers=min(workers, max(1, len(tasks))))
+        runner.warm_up()  # compile the planner kernels once; forked workers inherit them
+        fork = "fork" in multiprocessing.get_all_start_methods()
+        executor = ProcessPoolExecutor(
+            max_workers=min(workers, max(1, len(tasks))),
+            mp_context=multiprocessing.get_context("fork") if fork else None,
+        )
         where = f"{workers} local workers"
     t0 = time.perf_counter()
     try:

@@ -85,7 +85,8 @@ def run_record(run: Any) -> dict[str, Any]:
 _WARM = False
 
 
-def _warm_up() -> None:
+def warm_up() -> None:
+    """Compile (or load) the planner kernels and freeze the GC once per process."""
     global _WARM
     if not _WARM:
         import gc
@@ -107,7 +108,7 @@ def run_task(task: Task) -> dict[str, Any]:
     from guidance_service.sim.report import plot_run, write_run_csv
     from guidance_service.sim.scenario_run import run_scenario
 
-    _warm_up()
+    warm_up()
     try:
         run = run_scenario(task.scenario, task.method)
     except (RuntimeError, ValueError, FloatingPointError) as exc:

@@ -470,8 +470,7 @@ def _progress(
     pr = st.progress
     m = pr.mission
     path = st.path
-    g = st.tracking.guidance
-    assert m is not None and path is not None and g is not None
+    assert m is not None and path is not None
     sigma = st.tracking.sigma
     events: list[Event] = []
     reached: list[int] = []
@@ -483,38 +482,11 @@ def _progress(
         reached.append(m.targets[i].seq)
         events.append(ev("target_reached", t=round(pose.t_s, 3), seq=m.targets[i].seq, index=i))
         index = i + 1
+    if _at_last_target(st, p, pose):
+        passed = StepOutput(reached=tuple(reached), events=tuple(events))
+        return _arrive(st, inp, out.then(passed), passes)
     last = len(m.targets) - 1
     s = pose.state
-    d = _dist((s.north_m, s.east_m), m.targets[last].point)
-    if (
-        pr.aim_index == last
-        and g.final_planned
-        and sigma >= path.end_sigma - 1e-9
-        and d <= p.arrival_radius_m
-    ):
-        seq = m.targets[last].seq
-        reached.append(seq)
-        index = last + 1
-        events.append(ev("target_reached", t=round(pose.t_s, 3), seq=seq, index=last))
-        arrived = ev(
-            "arrived",
-            t=round(pose.t_s, 3),
-            distance_m=round(d, 3),
-            waypoints=len(g.waypoints),
-            path_length_m=round(path.length(), 3),
-        )
-        st, tr = _go(st, Cause.ARRIVED, arrived)
-        st = replace(st, progress=replace(pr, index=index, passes=passes, arrived_t=pose.t_s))
-        st = _engagement(_sent(st, now, hold=True), hold_requests=1)
-        st = _tracking(st, setpoint=None, thrust=None)
-        final = StepOutput(
-            mode=MODE_HOLD,
-            reached=tuple(reached),
-            progress_index=index,
-            events=(*events, *tr.events),
-            transitions=tr.transitions,
-        )
-        return st, out.then(final)
     progress_t = pr.progress_t
     if p.progress_interval_s > 0 and now - progress_t >= p.progress_interval_s:
         tgt = m.targets[min(index, last)]
@@ -534,6 +506,56 @@ def _progress(
     st = replace(st, progress=replace(pr, index=index, passes=passes, progress_t=progress_t))
     tail = StepOutput(reached=tuple(reached), progress_index=index if changed else None, events=tuple(events))
     return st, out.then(ctl).then(tail)
+
+
+def _at_last_target(st: LoopState, p: LoopParams, pose: Pose) -> bool:
+    """The final leg to the last target is planned, the path variable is at the path's end and
+    the vessel is within ``arrival_radius_m`` of the target."""
+    m = st.progress.mission
+    path = st.path
+    g = st.tracking.guidance
+    assert m is not None and path is not None and g is not None
+    s = pose.state
+    return (
+        st.progress.aim_index == len(m.targets) - 1
+        and g.final_planned
+        and st.tracking.sigma >= path.end_sigma - 1e-9
+        and _dist((s.north_m, s.east_m), m.targets[-1].point) <= p.arrival_radius_m
+    )
+
+
+def _arrive(
+    st: LoopState, inp: StepInputs, out: StepOutput, passes: tuple[tuple[float, int], ...]
+) -> tuple[LoopState, StepOutput]:
+    """ARRIVED: report the last target, command HOLD; no setpoint is sent at this step."""
+    pose = inp.pose
+    m = st.progress.mission
+    path = st.path
+    g = st.tracking.guidance
+    assert pose is not None and m is not None and path is not None and g is not None
+    last = len(m.targets) - 1
+    seq = m.targets[last].seq
+    s = pose.state
+    reached = ev("target_reached", t=round(pose.t_s, 3), seq=seq, index=last)
+    arrived = ev(
+        "arrived",
+        t=round(pose.t_s, 3),
+        distance_m=round(_dist((s.north_m, s.east_m), m.targets[last].point), 3),
+        waypoints=len(g.waypoints),
+        path_length_m=round(path.length(), 3),
+    )
+    st, tr = _go(st, Cause.ARRIVED, arrived)
+    st = replace(st, progress=replace(st.progress, index=last + 1, passes=passes, arrived_t=pose.t_s))
+    st = _engagement(_sent(st, inp.now_s, hold=True), hold_requests=1)
+    st = _tracking(st, setpoint=None, thrust=None)
+    final = StepOutput(
+        mode=MODE_HOLD,
+        reached=(seq,),
+        progress_index=last + 1,
+        events=(reached, *tr.events),
+        transitions=tr.transitions,
+    )
+    return st, out.then(final)
 
 
 # --------------------------------------------------------------------------- planning

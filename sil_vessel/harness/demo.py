@@ -2,14 +2,15 @@
 
 ::
 
-    sil-demo [--scenario FILE|bundled:SET/FILE.toml] [--method nf|sf] [--mode position|thrust]
-                                    [--speedup N] [--out DIR] [--no-dashboard] [--dashboard-port PORT]
+    sil-demo [--scenario FILE|bundled:SET/NAME.toml] [--method nf|sf] [--mode position|thrust]
+             [--speedup N] [--out DIR] [--no-dashboard] [--dashboard-port PORT]
 
-Starts ``guidance-dashboard`` on loopback (port 8080 when free, else a free one; it listens for
-Zenoh on a free loopback port) and prints ``watch live: http://127.0.0.1:PORT/`` before the run;
-then ``guidance-service`` (a Zenoh peer listening on a free loopback port: no router, no
-multicast) and ``sil-vessel`` with the scenario (default: thesis scenario 2, head-on) whose
-traffic it publishes on Zenoh, with MAVLink 2 between them
+(also ``python -m sil_vessel.harness.demo``). Starts ``guidance-dashboard`` on loopback (port
+8080 when free, else a free one; it listens for Zenoh on the loopback port it reports) and
+prints ``watch live: http://127.0.0.1:PORT/`` before the run; then ``guidance-service`` (a
+Zenoh peer listening on loopback: no router, no multicast) and ``sil-vessel`` with the
+scenario (default: thesis scenario 2, head-on) whose traffic it publishes on Zenoh, with
+MAVLink 2 between them
 (:func:`sil_vessel.harness.run.run_sil_scenario`). Both also connect to the dashboard, so its
 page shows the daemon's state, plan and encounters and the traffic. ``--no-dashboard`` skips it.
 

@@ -1,11 +1,10 @@
 """guidance_service.mavlink (endpoint, dialect, commands, pose decoding) and cli.common: the MAVLink and
-command-line pieces shared by ``guidance-service`` and ``sil-vessel``, and the dependency direction."""
+command-line pieces shared by ``guidance-service`` and ``sil-vessel`` (the dependency direction is
+tests/test_architecture.py's)."""
 
 from __future__ import annotations
 
 import argparse
-import ast
-from pathlib import Path
 
 import pytest
 
@@ -21,29 +20,6 @@ from guidance_service.cli.common import (
 from guidance_service.mavlink.dialect import check_message_name
 from guidance_service.mavlink.endpoint import NET_SCHEMES, check_connection_string
 from guidance_service.params.schema import ParamError
-
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def _imported_modules(path: Path) -> set[str]:
-    tree = ast.parse(path.read_text(encoding="utf-8"))
-    out: set[str] = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
-            out.update(a.name for a in node.names)
-        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-            out.add(node.module)
-    return out
-
-
-def test_the_product_never_imports_the_simulator():
-    offenders = []
-    for path in sorted((ROOT / "guidance_service").rglob("*.py")):
-        rel = path.relative_to(ROOT).as_posix()
-        bad = sorted(m for m in _imported_modules(path) if m == "sil_vessel" or m.startswith("sil_vessel."))
-        if bad:
-            offenders.append(f"{rel}: {', '.join(bad)}")
-    assert offenders == []
 
 
 @pytest.mark.parametrize(

@@ -19,10 +19,10 @@ from functools import cache
 from pathlib import Path
 
 import pytest
-from evaluation_known import KNOWN_COLREGS_FAILURES
 
 from guidance_service.sim.scenario import load_scenario
 from guidance_service.sim.scenario_run import ScenarioRun, run_scenario
+from tests.evaluation_known import KNOWN_COLREGS_FAILURES
 
 THESIS = sorted((Path(__file__).resolve().parent.parent / "scenarios" / "thesis").glob("*.toml"))
 NAMES = [p.stem for p in THESIS]

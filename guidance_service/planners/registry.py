@@ -118,6 +118,12 @@ def params_keys() -> tuple[str, ...]:
     return tuple(dict.fromkeys(e.params_key for e in _sorted() if e.params_key is not None))
 
 
+def params_types() -> dict[str, type]:
+    """``{params_key: params_type}`` of the planner families (the ``[planner.*]`` tables of a scenario)."""
+    _builtins()
+    return {e.params_key: e.params_type for e in _sorted() if e.params_key is not None}
+
+
 def check_chain(chain: tuple[str, ...], key: str = "guidance.fallback") -> None:
     """:class:`ParamError` naming ``key[i]`` for a name in ``chain`` that is not registered."""
     for i, name in enumerate(chain):

@@ -24,13 +24,12 @@
     vortex = [0.1]
 
 Unknown keys and bad values raise :class:`~guidance_service.params.ParamError` naming the key.
-The planner tables are validated against the planners' parameter classes when those are
-importable (see :func:`validate_planner_overrides`).
+The planner tables are validated against the parameter classes of the registered planners
+(:func:`guidance_service.planners.registry.params_types`).
 """
 
 from __future__ import annotations
 
-import importlib
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -39,6 +38,7 @@ from typing import Any
 
 from guidance_service.params.load import read_toml
 from guidance_service.params.schema import ParamError, field_spec, from_mapping
+from guidance_service.planners import registry
 from guidance_service.world import Obstacle, Workspace
 
 
@@ -97,26 +97,17 @@ class Scenario:
 
 
 _TOP_KEYS = {"name", "description", "duration_s", "workspace", "own", "obstacles", "planner"}
-#: planner table name -> "module:Class" of its parameter class
-PLANNER_PARAM_CLASSES = {
-    "nf": "guidance_service.planners.navigation_function:NavigationFunctionParams",
-    "sf": "guidance_service.planners.stream_function:StreamFunctionParams",
-}
 
 
 def validate_planner_overrides(planner: Mapping[str, Any]) -> None:
     """Check ``[planner.*]`` tables against the planners' parameter classes."""
     if not isinstance(planner, Mapping):
         raise ParamError("planner", "expected a table")
+    types = registry.params_types()
     for name, table in planner.items():
-        if name not in PLANNER_PARAM_CLASSES:
-            allowed = ", ".join(PLANNER_PARAM_CLASSES)
-            raise ParamError(f"planner.{name}", f"unknown planner (allowed: {allowed})")
-        mod_name, cls_name = PLANNER_PARAM_CLASSES[name].split(":")
-        try:
-            cls = getattr(importlib.import_module(mod_name), cls_name)
-        except (ImportError, AttributeError):  # planners not installed in this build
-            continue
+        cls = types.get(name)
+        if cls is None:
+            raise ParamError(f"planner.{name}", f"unknown planner (allowed: {', '.join(types)})")
         from_mapping(cls, table, f"planner.{name}")
 
 

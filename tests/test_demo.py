@@ -76,13 +76,20 @@ def test_no_dashboard_skips_it(fakes, capsys):
     assert "daemon_overrides" not in fakes["run_kwargs"]
 
 
-@pytest.mark.parametrize(
-    "outcome", [dict(reached=False), dict(collision=True), dict(compliant=False)], ids=str
-)
-def test_exit_status_is_1_unless_reached_without_collision_and_compliant(fakes, outcome):
+@pytest.mark.parametrize("outcome", [dict(reached=False), dict(collision=True)], ids=str)
+def test_exit_status_is_1_unless_reached_without_collision(fakes, outcome):
     fakes["result"] = _result(**outcome)
     assert demo.main(fakes["out"]) == 1
     assert fakes["dashboards"][0].stopped == 1
+
+
+def test_a_non_compliant_verdict_is_reported_and_exits_1_only_when_compliance_is_required(fakes, capsys):
+    fakes["result"] = _result(compliant=False)
+    assert demo.main(fakes["out"]) == 0
+    assert "OK, but not COLREGs compliant" in capsys.readouterr().out
+    assert demo.main([*fakes["out"], "--require-compliant"]) == 1
+    assert "FAILED" in capsys.readouterr().out
+    assert all(d.stopped == 1 for d in fakes["dashboards"])
 
 
 def test_a_failed_run_exits_1_and_still_stops_the_dashboard(fakes):

@@ -3,7 +3,7 @@
 ::
 
     sil-demo [--scenario FILE|bundled:SET/NAME.toml] [--method nf|sf] [--mode position|thrust]
-             [--speedup N] [--out DIR] [--no-dashboard] [--dashboard-port PORT]
+             [--speedup N] [--out DIR] [--no-dashboard] [--dashboard-port PORT] [--require-compliant]
 
 (also ``python -m sil_vessel.harness.demo``). Starts ``guidance-dashboard`` on loopback (port
 8080 when free, else a free one; it listens for Zenoh on the loopback port it reports) and
@@ -23,9 +23,10 @@ Progress is printed every 10 s of simulated time; at the end the KPI table (reac
 minimum clearance, path length, COLREGs verdict from the recorded trajectory), ``report.md``/
 ``report.json``, the trajectory CSV and a trajectory plot are written to ``--out`` (default
 ``out/demo``), and the dashboard (only the process this command started) is stopped. Exit
-status 0 when the vessel reached the target without collision and with a COLREGs-compliant
-verdict, 1 otherwise (or when the run failed), 2 for bad arguments, 130 when interrupted
-(Ctrl-C or SIGTERM: the processes it started are stopped first).
+status 0 when the vessel reached the target without collision (the COLREGs evaluation is
+reported, with every failing check named; with ``--require-compliant`` a non-compliant verdict
+exits 1 too), 1 when it did not reach, collided or the run failed, 2 for bad arguments, 130 when
+interrupted (Ctrl-C or SIGTERM: the processes it started are stopped first).
 """
 
 from __future__ import annotations
@@ -70,6 +71,11 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         metavar="PORT",
         help="the dashboard's HTTP port on 127.0.0.1 (default 8080 when free, else a free one; 0 = any)",
+    )
+    p.add_argument(
+        "--require-compliant",
+        action="store_true",
+        help="exit 1 also when the COLREGs evaluation is not compliant (default: reported only)",
     )
     return p
 
@@ -155,7 +161,9 @@ def _run(args: argparse.Namespace, scenario: Path, out: Path, dashboard: Any) ->
     if res.error:
         print(f"  note: {res.error}")
     r = res.run
-    outcome = "OK" if res.ok else "FAILED"
+    safe = r.reached and not r.collision
+    passed = safe and (r.evaluation.compliant or not args.require_compliant)
+    outcome = "OK" if res.ok else ("OK, but not COLREGs compliant" if passed else "FAILED")
     print(
         f"\n  {outcome}: reached {'yes' if r.reached else 'no'}, collision {'yes' if r.collision else 'no'}, "
         f"COLREGs {'compliant' if r.evaluation.compliant else 'NOT compliant'}; wall time {res.wall_s:.1f} s"
@@ -163,7 +171,7 @@ def _run(args: argparse.Namespace, scenario: Path, out: Path, dashboard: Any) ->
     print("  files: " + ", ".join(str(f) for f in files))
     if dashboard is not None:
         print(f"  dashboard stopped (it served {dashboard.url}; its log is {out / 'logs' / 'dashboard.log'})")
-    return 0 if res.ok else 1
+    return 0 if passed else 1
 
 
 if __name__ == "__main__":

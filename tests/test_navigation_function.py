@@ -902,3 +902,87 @@ def test_workspace_snap_is_nearest_node_and_node_bit_for_bit(north, east, grid):
     ws = Workspace(size_m=grid[0], cells=grid[1], center_m=(1.5, -2.0))
     i, j = ws.nearest_node(north, east)
     assert ws.snap(north, east) == (i, j, *ws.node(i, j))
+
+
+# --- Rule 17(b): when the stand-on vessel acts, and how (colregs_filter, shared with the SF) ---
+
+
+def test_stand_on_act_time_is_the_turn_then_the_cpa_growth():
+    from guidance_service.planners.colregs_filter import stand_on_act_time_s
+
+    turn = math.radians(30.0)
+    # turn / rate + (clearance - cpa) / (2 u sin(turn / 2)), by hand: 3 s + 1.0 / (0.5 sin 15 deg)
+    want = 3.0 + 1.0 / (2.0 * 0.25 * math.sin(math.radians(15.0)))
+    assert stand_on_act_time_s(0.2, 1.2, 0.25, turn, math.radians(10.0)) == pytest.approx(want, rel=1e-12)
+    assert stand_on_act_time_s(0.2, 1.2, 0.25, turn, 0.0) == pytest.approx(want - 3.0, rel=1e-12)
+    assert stand_on_act_time_s(1.5, 1.2, 0.25, turn, 0.0) == 0.0  # already clear: no time needed
+    assert stand_on_act_time_s(0.2, 1.2, 0.0, turn, 0.0) == math.inf  # stopped: act at once
+
+
+@pytest.mark.parametrize(
+    ("cpa", "tcpa", "cap", "acts"),
+    [
+        # need = lead 4 s + 3 s turn + (1.2 - 0.2) / (0.5 sin 15 deg) = 14.727 s; x margin 1.3 = 19.146 s
+        (0.2, 19.1, 30.0, True),
+        (0.2, 19.2, 30.0, False),  # earlier than the action needs: stand on (17(a))
+        (0.2, 19.1, 19.0, False),  # the cap bounds the time whatever the need
+        (0.2, 18.9, 19.0, True),
+        (0.2, -0.1, 30.0, False),  # past the CPA
+        (1.19, 5.0, 30.0, True),
+        (1.2, 5.0, 30.0, False),  # CPA at the clearance: no risk to act on
+    ],
+)
+def test_stand_on_acts_on_both_sides_of_the_thresholds(cpa, tcpa, cap, acts):
+    from guidance_service.planners.colregs_filter import stand_on_acts
+
+    turn, rate = math.radians(30.0), math.radians(10.0)
+    assert stand_on_acts(cpa, tcpa, 1.2, 0.25, turn, rate, 1.3, cap, 4.0) is acts
+
+
+@given(
+    st.floats(-math.pi, math.pi),
+    st.floats(-3.0, 3.0),
+    st.floats(-3.0, 3.0),
+    st.floats(math.radians(5.0), math.radians(85.0)),
+)
+@settings(max_examples=200, deadline=None)
+def test_turn_away_keeps_exactly_the_headings_out_of_the_track(course, on, oe, turn):
+    """turn_away_side picks the side of the other's course line own ship is on; turn_away keeps the
+    candidates heading at least ``turn`` off the other's course towards that side."""
+    from guidance_service.planners.colregs_filter import turn_away, turn_away_side
+
+    speed = 0.4
+    other = (on, oe, speed * math.cos(course), speed * math.sin(course), 0.8)
+    side = turn_away_side(0.0, 0.0, other, speed)
+    # own ship (the origin) relative to the line: + to starboard of the other's course
+    lateral = -math.sin(course) * (0.0 - on) + math.cos(course) * (0.0 - oe)
+    assert side == (-1.0 if lateral < 0.0 else 1.0)
+    ang = np.linspace(-math.pi, math.pi, 721)[:-1]
+    dn, de = np.cos(ang), np.sin(ang)
+    keep = turn_away(math.cos(course), math.sin(course), side, math.sin(turn), dn, de)
+    off = np.array([wrap_pi(a - course) for a in ang]) * side  # angle off its course, + = away side
+    clear = (off >= turn + 1e-6) & (off <= math.pi - turn - 1e-6)
+    near = (np.abs(off - turn) < 1e-6) | (np.abs(off - (math.pi - turn)) < 1e-6)
+    assert np.array_equal(keep[~near], clear[~near])
+
+
+@pytest.mark.parametrize("method", ["nf", "sf"])
+def test_overtaken_stand_on_moves_out_of_the_track_to_starboard(method):
+    """A faster vessel comes up dead astern on a collision course: the stand-on own ship (Rule 17(b))
+    moves out of its track, to starboard, at least the turn-away angle, never to port."""
+    from guidance_service.planners import stream_function as sf
+
+    own = own_at(START, math.pi)  # heading south
+    obs = (Obstacle("o", START[0] + 3.5, START[1], -0.38, 0.0, 0.8),)  # 3.5 m astern, 0.38 m/s south
+    enc = encounter(own, obs[0], Situation.OVERTAKEN, Role.STAND_ON)
+    assert enc.cpa_m < 0.01 and 0.0 < enc.tcpa_s < 20.0
+    inp = PlannerInput(WS, own, START, TARGET, obs, (enc,), 0.0, 5.0)
+    if method == "nf":
+        res = step(inp, P, Variant.COLREGS)
+    else:
+        res = sf.step(inp, sf.StreamFunctionParams(), Variant.COLREGS)
+    assert res.candidates > 0
+    assert any("Rule 17(b) stand-on acts" in n for n in res.notes) or method == "sf"
+    d = sub(res.next_waypoint, START)
+    turn = wrap_pi(math.atan2(d[1], d[0]) - math.pi)  # + = starboard (west when heading south)
+    assert turn >= math.radians(30.0) - 1e-9, res.notes

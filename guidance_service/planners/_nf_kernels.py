@@ -362,14 +362,16 @@ def warm_up() -> None:
     select(free | True, f, turn, 0.03)
     values = np.array([[1.0, 0.5, -0.1, 0.0, 0.5], [2.0, -1.0, 0.0, 0.1, 0.5]])
     values.flags.writeable = False  # as ObstacleArrays.values
-    enc = np.array([[1.0, 5.0, 2.0, 1.0, 0.1, 0.0], [3.0, 3.0, 2.5, 3.0, -0.1, 1.0]])
+    enc = np.array(
+        [[1.0, 5.0, 2.0, 1.0, 0.1, 0.0, 0.0, 0.0, 0.0], [3.0, 3.0, 2.5, 3.0, -0.1, 1.0, 2.0, 1.0, 0.0]]
+    )
     colregs_rules(ring.feat, rows.index, free, enc, values, 0.0, 0.0, 1.0, 0.0, 1.0, 1.5, 0.01, 2.5,
-                  20.0, 0.99, True)  # fmt: skip
+                  0.5, 0.99, True)  # fmt: skip
 
 
 #: :func:`colregs_rules` event codes: the two notes, then the rules (their names in
 #: ``navigation_function._RULE_NAMES``)
-ACTS, SUSPENDED, R14_LOS, R15_LOS, R15_BOW, R13_BOW, R13_LOS, R17C_PORT, R17A_CONE = range(9)
+ACTS, SUSPENDED, R14_LOS, R15_LOS, R15_BOW, R13_BOW, R13_LOS, R17C_PORT, R17A_CONE, R17B_AWAY = range(10)
 
 
 @_jit
@@ -387,7 +389,7 @@ def colregs_rules(
     reach: float,
     min_speed: float,
     safety: float,
-    act_tcpa: float,
+    sin_turn: float,
     cone_limit: float,
     los_overtaking: bool,
 ) -> tuple[int, np.ndarray, int]:
@@ -395,7 +397,9 @@ def colregs_rules(
     ``feat`` (candidates ``(dn, de) = feat[r, 0:2]``, ``|offset| = feat[r, 6]``): the acted-on
     encounters as rows of ``enc`` (kind: 0 head-on, 1 crossing give-way, 2 overtaking, 3
     stand-on, 4 no rule; TCPA, distance, CPA, relative bearing, the obstacle's row in
-    ``values``, the ``(N, 5)`` ObstacleArrays table), applied most urgent first (a stable sort on
+    ``values``, the ``(N, 5)`` ObstacleArrays table; for a stand-on row the Rule 17(b) decision
+    made by ``colregs_filter.stand_on_acts`` (0 stand on, 1 act, 2 act and turn away) and the
+    turn-away direction, the side times the other's unit course), applied most urgent first (a stable sort on
     the same keys), each rule that would empty ``allowed`` skipped. ``allowed`` is narrowed in
     place; returns the number kept and the events ``(encounter row, code, value)`` that make
     notes (``value``: candidates removed, or -1 when skipped), in order, and their count. The
@@ -471,13 +475,16 @@ def colregs_rules(
                 plan[np_] = R13_LOS
                 np_ += 1
         elif kind == 3.0:
-            if enc[i, 3] < safety and 0.0 <= enc[i, 1] <= act_tcpa:  # Rule 17(b)
+            if enc[i, 6] > 0.0:  # Rule 17(b), decided by the caller
                 events[ne, 0] = i
                 events[ne, 1] = ACTS
                 ne += 1
                 if enc[i, 4] < 0.0:
                     plan[0] = R17C_PORT
                     np_ = 1
+                if enc[i, 6] > 1.0:
+                    plan[np_] = R17B_AWAY
+                    np_ += 1
             elif giving_way:
                 events[ne, 0] = i
                 events[ne, 1] = SUSPENDED
@@ -522,6 +529,12 @@ def colregs_rules(
                         along = un * (rn0 + s * dn) + ue * (re0 + s * de) - s * speed * horizon
                         removed = along > 0.0
                     rule[r] = not removed
+            elif code == R17B_AWAY:  # colregs_filter.turn_away, the side folded into (wn, we)
+                wn = enc[i, 7]
+                we = enc[i, 8]
+                for r in range(n):
+                    q = index[r]
+                    rule[r] = wn * feat[q, 1] - we * feat[q, 0] >= sin_turn * feat[q, 6] - 1e-9
             elif code == R17C_PORT:
                 for r in range(n):
                     q = index[r]

@@ -33,12 +33,20 @@ and the line of sight pointing aft would otherwise turn "starboard of it" into a
   (noted): keeping out of the way takes precedence (Rules 2(b), 8). The CPA test uses the
   encounter safety distance, not the planners' wider risk (stepwise ``risk_margin_m``), so a
   vessel with no risk at that distance does not release the stand-on obligation.
-* **Rule 17(b)/(c)**: when the encounter's CPA is below ``safety_cpa_m`` and the closest approach
-  is at most ``stand_on_act_tcpa_s`` ahead (the give-way vessel is evidently not acting: a
-  stateless planner cannot see more than the current CPA), the stand-on vessel acts: the
-  keep-course rule is dropped, and if the other vessel is on own port side the candidates that
-  turn to port of own course are removed. "On the port side" is a negative relative bearing,
-  so a vessel fine on the port bow (inside the head-on bow sector, side AHEAD) counts too.
+* **Rule 17(b)/(c)** (:func:`stand_on_acts`, the one implementation both planners call): the
+  stand-on vessel acts when the encounter's CPA is below the clearance
+  ``min(safety_cpa_m, stand_on_clearance_factor * radius)`` and the closest approach is no farther
+  ahead than ``stand_on_act_margin`` times the time the action needs - the planner's step (the
+  waypoint chosen now is sailed over the next leg), the turn at ``stand_on_turn_rate_deg_s`` and
+  the CPA growing from ``cpa`` to the clearance at the velocity change of a
+  ``stand_on_turn_deg`` turn, ``2 u sin(turn / 2)`` (:func:`stand_on_act_time_s`) - and at most
+  ``stand_on_act_tcpa_s`` (the give-way vessel is evidently not acting: a stateless planner
+  cannot see more than the current CPA). Then the keep-course rule is dropped; if the other vessel
+  is on own port side the candidates that turn to port of own course are removed (17(c); "on the
+  port side" is a negative relative bearing, so a vessel fine on the port bow counts too); and a
+  vessel coming up from astern (overtaken) is got out of the way of: only candidates heading at
+  least ``stand_on_turn_deg`` off its course, to the side of its track line own ship is on
+  (starboard when on the line), are kept (:func:`turn_away`).
 
 An encounter is acted on when it has a situation and either a role or ``risk`` (the assessment
 keeps an established role while the manoeuvre removes the risk, until the vessels are past and
@@ -75,7 +83,7 @@ _OVERTAKING = Situation.OVERTAKING
 _OVERTAKEN = Situation.OVERTAKEN
 _GIVE_WAY = Role.GIVE_WAY
 _STAND_ON = Role.STAND_ON
-_NOTE, _LOS, _MASK, _PORT, _CONE = range(5)
+_NOTE, _LOS, _MASK, _PORT, _CONE, _AWAY = range(6)
 
 
 @dataclass(frozen=True, slots=True)
@@ -99,6 +107,30 @@ class ColregsFilterParams:
     )
     stand_on_act_tcpa_s: float = field_spec(
         20.0, lo=0.0, unit="s", doc="Rule 17(b): ... and the closest approach is at most this far ahead"
+    )
+    stand_on_clearance_factor: float = field_spec(
+        1.4,
+        lo=0.0,
+        unit="",
+        doc="Rule 17(b): the stand-on vessel acts for a CPA below this times the obstacle's radius "
+        "(and below safety_cpa_m)",
+    )
+    stand_on_turn_deg: float = field_spec(
+        30.0,
+        lo=0.0,
+        hi=90.0,
+        lo_open=True,
+        unit="deg",
+        doc="Rule 17(b): the action is a turn at least this far away from the other vessel's track",
+    )
+    stand_on_turn_rate_deg_s: float = field_spec(
+        10.0, lo=0.0, unit="deg/s", doc="own turning rate used for the time the action needs (0: instant)"
+    )
+    stand_on_act_margin: float = field_spec(
+        1.3,
+        lo=1.0,
+        unit="",
+        doc="Rule 17(b): act when the TCPA is below this times the time the action needs",
     )
     overtaking_side: str = field_spec(
         "starboard",
@@ -230,9 +262,77 @@ def _not_ahead_of_bow_state(
 # --- the decision module ---------------------------------------------------------------------
 
 
-def _must_act(enc: Encounter, params: ColregsFilterParams) -> bool:
-    """Rule 17(b): CPA below the safety distance and the closest approach close at hand."""
-    return enc.cpa_m < params.safety_cpa_m and 0.0 <= enc.tcpa_s <= params.stand_on_act_tcpa_s
+def stand_on_act_time_s(
+    cpa_m: float, clearance_m: float, speed_mps: float, turn_rad: float, turn_rate_rps: float
+) -> float:
+    """Time the stand-on vessel needs to raise the CPA from ``cpa_m`` to ``clearance_m`` by a turn
+    of ``turn_rad``: ``turn / rate + (clearance - cpa) / (2 u sin(turn / 2))``, the turn itself then
+    the CPA growing at the change of own velocity ``|dv| = 2 u sin(turn / 2)`` (the CPA of two
+    constant-velocity vessels changes at the relative velocity change times the time left).
+    ``inf`` when own ship is (nearly) stopped; ``turn_rate_rps`` 0 means an instant turn."""
+    gain = 2.0 * speed_mps * math.sin(0.5 * turn_rad)
+    if gain <= _EPS:
+        return math.inf
+    t_turn = turn_rad / turn_rate_rps if turn_rate_rps > 0.0 else 0.0
+    return t_turn + max(clearance_m - cpa_m, 0.0) / gain
+
+
+def stand_on_acts(
+    cpa_m: float,
+    tcpa_s: float,
+    clearance_m: float,
+    speed_mps: float,
+    turn_rad: float,
+    turn_rate_rps: float,
+    margin: float,
+    max_tcpa_s: float,
+    lead_s: float = 0.0,
+) -> bool:
+    """Rule 17(b) (both planners): the stand-on vessel acts alone when the closest approach is
+    below ``clearance_m`` and no farther ahead than ``margin`` times the time its action needs,
+    ``lead_s`` (the planner's step: a waypoint chosen now is sailed over the next leg) plus
+    :func:`stand_on_act_time_s` at its present speed, and at most ``max_tcpa_s``: not earlier
+    (17(a)(i), keep course and speed while the give-way vessel may still act) and not at the
+    last moment (17(b))."""
+    if not (cpa_m < clearance_m and 0.0 <= tcpa_s <= max_tcpa_s):
+        return False
+    need = lead_s + stand_on_act_time_s(cpa_m, clearance_m, speed_mps, turn_rad, turn_rate_rps)
+    return tcpa_s <= margin * need
+
+
+def turn_away_side(origin_n: float, origin_e: float, other: ObstacleState, speed: float) -> float:
+    """The side, +1 (to starboard of the other vessel's course) or -1, away from its track line
+    for own ship at the origin: the sign of ``u x (origin - p)`` (``u`` its unit course); +1 on the
+    line (move out of its track to starboard). Requires ``speed > 0``."""
+    c0 = (other[2] * (origin_e - other[1]) - other[3] * (origin_n - other[0])) / speed
+    return -1.0 if c0 < 0.0 else 1.0
+
+
+def turn_away(
+    un: float, ue: float, side: float, sin_turn: float, dn: np.ndarray, de: np.ndarray
+) -> np.ndarray:
+    """Rule 17(b) action: candidates heading at least ``asin(sin_turn)`` to ``side`` of the other
+    vessel's course ``(un, ue)`` (unit), i.e. ``side (u x d) >= sin_turn |d|``: own ship moves out of
+    its track (overtaken) or turns away from it (crossing), never back towards it."""
+    return side * (un * de - ue * dn) >= sin_turn * np.hypot(dn, de) - _EPS
+
+
+def must_act(
+    enc: Encounter, radius_m: float, speed_mps: float, params: ColregsFilterParams, lead_s: float = 0.0
+) -> bool:
+    """:func:`stand_on_acts` with the decision module's parameters: clearance
+    ``min(safety_cpa_m, stand_on_clearance_factor * radius_m)``."""
+    return stand_on_acts(
+        enc.cpa_m,
+        enc.tcpa_s,
+        min(params.safety_cpa_m, params.stand_on_clearance_factor * radius_m),
+        speed_mps,
+        math.radians(params.stand_on_turn_deg),
+        math.radians(params.stand_on_turn_rate_deg_s),
+        params.stand_on_act_margin,
+        params.stand_on_act_tcpa_s,
+        lead_s,
+    )
 
 
 def gives_way(enc: Encounter) -> bool:
@@ -311,8 +411,9 @@ def colregs_filter_states(
     if reach_m is None:
         reach_m = float(np.sqrt(np.max(dn * dn + de * de))) if dn.size else 0.0
     allowed, notes = colregs_filter_bits(
-        origin, dn.ravel(), de.ravel(), own.course_rad, active, states, horizon_s, params, allowed, reach_m
-    )
+        origin, dn.ravel(), de.ravel(), own.course_rad, active, states, horizon_s, params, allowed, reach_m,
+        own.speed_mps,
+    )  # fmt: skip
     return FilterResult(bits_mask(allowed, n).reshape(dn.shape), tuple(notes))
 
 
@@ -348,6 +449,7 @@ def colregs_filter_bits(
     params: ColregsFilterParams,
     allowed: int,
     reach_m: float,
+    own_speed_mps: float = 0.0,
 ) -> tuple[int, list[str]]:
     """:func:`colregs_filter_states` on 1-D candidates with the masks as bitsets (bit ``i`` =
     candidate ``i``), own course ``course`` (``OwnShip.course_rad``) and ``reach_m`` given: the
@@ -374,6 +476,8 @@ def colregs_filter_bits(
     ln, le, lt = lines
     bows: list[tuple[float, float, float, float, float, float, float]] = []
     o_n0, o_e0 = origin[0], origin[1]
+    aways: list[tuple[float, float, float]] = []  # the other's unit course, the side away from it
+    sin_turn = math.sin(math.radians(params.stand_on_turn_deg))
     for i in sorted(range(len(keys)), key=keys.__getitem__):
         enc = active[i]
         other = states[i]
@@ -415,10 +519,14 @@ def colregs_filter_bits(
                 le.append(los_e)
                 lt.append(_EPS * math.hypot(los_n, los_e))
         elif sit is _OVERTAKEN or (sit is _CROSSING and enc.role is _STAND_ON):  # stand-on
-            if _must_act(enc, params):
+            if must_act(enc, other[4], own_speed_mps, params, horizon_s):
                 plan.append((oid, f"{oid}: Rule 17(b) stand-on acts (cpa {enc.cpa_m:.2f} m)", _NOTE, 0))
                 if enc.relative_bearing_rad < 0.0:  # port side, also within the bow sector
                     plan.append((oid, "Rule 17(c) no port turn", _PORT, 0))
+                speed = math.hypot(o_vn, o_ve)
+                if sit is _OVERTAKEN and speed >= min_speed:  # out of the overtaking vessel's track
+                    plan.append((oid, "Rule 17(b) turn away from its track", _AWAY, len(aways)))
+                    aways.append((o_vn / speed, o_ve / speed, turn_away_side(o_n0, o_e0, other, speed)))
                 continue
             if giving_way is None:
                 safety = params.safety_cpa_m
@@ -460,6 +568,8 @@ def colregs_filter_bits(
             if port is None:
                 port = mask_bits(no_port_turn(course, dn, de))
             rule = port
+        elif kind == _AWAY:
+            rule = mask_bits(turn_away(*aways[row], sin_turn, dn, de))
         else:
             among = bits_mask(allowed, dn.shape[0])
             rule = mask_bits(within_course(course, params.stand_on_half_angle_rad, dn, de, among))

@@ -106,7 +106,9 @@ from guidance_service.planners.colregs_filter import (
     bits_mask,
     colregs_filter_bits,
     mask_bits,
+    must_act,
     narrow_mask,
+    turn_away_side,
 )
 from guidance_service.planners.registry import Registration, register
 from guidance_service.world import Obstacle, Workspace
@@ -862,7 +864,7 @@ def _step_compiled(
                 if active:
                     bits, rule_notes = colregs_filter_bits(
                         pc, rows.dn, rows.de, course, active, states, dt, params.colregs, mask_bits(allowed),
-                        ring.reach_sq_m,
+                        ring.reach_sq_m, inp.own.speed_mps,
                     )  # fmt: skip
                     allowed = bits_mask(bits, m + 1)
                     notes.extend(rule_notes)
@@ -891,6 +893,7 @@ _RULE_NAMES = {
     _nfk.R13_LOS: "Rule 13 starboard of line of sight",
     _nfk.R17C_PORT: "Rule 17(c) no port turn",
     _nfk.R17A_CONE: "Rule 17(a) keep course",
+    _nfk.R17B_AWAY: "Rule 17(b) turn away from its track",
 }
 
 
@@ -937,22 +940,34 @@ def _colregs_compiled(
     kinds = _KINDS
     flat: list[float] = []
     active: list[Encounter] = []
+    own_speed = inp.own.speed_mps
+    min_speed = max(cp.min_course_speed_mps, 1e-9)
     for e, k in zip(inp.encounters, inp.encounter_index, strict=True):
         sit = e.situation
         if sit is not _SIT_NONE:
             role = e.role
             if role is not _ROLE_NONE or e.risk:  # acted_on(e)
                 active.append(e)
-                flat += (kinds[sit, role], e.tcpa_s, e.distance_m, e.cpa_m, e.relative_bearing_rad, k)
+                kind = kinds[sit, role]
+                act, wn, we = 0.0, 0.0, 0.0
+                if kind == 3:  # stand-on: Rule 17(b) and its turn-away direction, decided here
+                    st = values[k]
+                    if must_act(e, float(st[4]), own_speed, cp, dt):
+                        act = 1.0
+                        speed = math.hypot(st[2], st[3])
+                        if sit is Situation.OVERTAKEN and speed >= min_speed:
+                            side = turn_away_side(pc[0], pc[1], st.tolist(), speed)
+                            act, wn, we = 2.0, side * (st[2] / speed), side * (st[3] / speed)
+                flat += (kind, e.tcpa_s, e.distance_m, e.cpa_m, e.relative_bearing_rad, k, act, wn, we)
     if not active:
         return
     if not values.flags.c_contiguous:  # the one signature: C-contiguous, read-only
         values = np.ascontiguousarray(values)
         values.flags.writeable = False
     _, events, ne = _nfk.colregs_rules(
-        rows.ring.feat, rows.index, allowed, np.array(flat).reshape(len(active), 6), values, pc[0], pc[1],
-        math.cos(course), math.sin(course), dt, rows.ring.reach_sq_m, max(cp.min_course_speed_mps, 1e-9),
-        cp.safety_cpa_m, cp.stand_on_act_tcpa_s, math.cos(cp.stand_on_half_angle_rad),
+        rows.ring.feat, rows.index, allowed, np.array(flat).reshape(len(active), 9), values, pc[0], pc[1],
+        math.cos(course), math.sin(course), dt, rows.ring.reach_sq_m, min_speed,
+        cp.safety_cpa_m, math.sin(math.radians(cp.stand_on_turn_deg)), math.cos(cp.stand_on_half_angle_rad),
         cp.overtaking_side == "starboard",
     )  # fmt: skip
     if not ne:

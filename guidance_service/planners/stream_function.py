@@ -91,8 +91,11 @@ removed (``give_way_not_ahead``; the vortex bends the flow astern, this keeps a 
 being cut ahead of anyway); when own ship stands on (Rule 17(a)) it keeps the candidates within
 ``stand_on_half_angle_deg`` of its course (the circle-theorem flow alone would bend the course;
 suspended while own ship gives way to another vessel with a CPA below ``suspend_cpa_m``) until
-Rule 17(b) applies (:func:`~guidance_service.planners.vortex.stand_on_acts`), then it may not
-turn to port for a vessel on its port side (Rule 17(c)).
+Rule 17(b) applies (:func:`~guidance_service.planners.vortex.stand_on_acts`, the decision
+module's :func:`~guidance_service.planners.colregs_filter.stand_on_acts` with clearance
+``stand_on_cpa_factor * a``), then it may not turn to port for a vessel on its port side (Rule
+17(c)) and, overtaken, keeps only the candidates out of the other's track
+(:func:`~guidance_service.planners.colregs_filter.turn_away`).
 
 The cost is ``|psi_v(p_w) - psi_v(p_c)| + gamma2 ||p_w - p_t||``, plus (an addition; 0 = the
 thesis) ``turn_weight |turn(p_w)|``, the angle between own course and the leg to ``p_w``, which
@@ -129,7 +132,14 @@ from guidance_service.frames import angle_diff, bearing_rad
 from guidance_service.params.schema import ParamError, field_spec
 from guidance_service.planners import _sf_kernels as _k
 from guidance_service.planners.base import PlannerInput, PlannerStep, Variant, encounter_states
-from guidance_service.planners.colregs_filter import acted_on, no_port_turn, within_course
+from guidance_service.planners.colregs_filter import (
+    acted_on,
+    no_port_turn,
+    stand_on_acts,
+    turn_away,
+    turn_away_side,
+    within_course,
+)
 from guidance_service.planners.registry import Registration, register
 from guidance_service.planners.vortex import choice_list, strength_pairs, vortex_strengths
 from guidance_service.world import Obstacle, OwnShip, Workspace
@@ -182,7 +192,23 @@ class StreamFunctionParams:
     stand_on_cpa_factor: float = field_spec(
         1.0, lo=0.0, doc="Rule 17(b): the stand-on vessel acts when cpa < factor * a ..."
     )
-    stand_on_tcpa_s: float = field_spec(20.0, lo=0.0, unit="s", doc="... and 0 <= tcpa <= this")
+    stand_on_tcpa_s: float = field_spec(
+        20.0, lo=0.0, unit="s", doc="... and 0 <= tcpa <= this and <= the time the action needs"
+    )
+    stand_on_turn_deg: float = field_spec(
+        30.0,
+        lo=0.0,
+        hi=90.0,
+        lo_open=True,
+        unit="deg",
+        doc="Rule 17(b): the action is a turn at least this far away from the other vessel's track",
+    )
+    stand_on_turn_rate_deg_s: float = field_spec(
+        10.0, lo=0.0, unit="deg/s", doc="own turning rate used for the time the action needs (0: instant)"
+    )
+    stand_on_act_margin: float = field_spec(
+        1.3, lo=1.0, doc="Rule 17(b): act when the TCPA is below this times the time the action needs"
+    )
     give_way_not_ahead: bool = field_spec(
         True, doc="Rules 13/15: drop candidates crossing a stand-on vessel's course line ahead of its bow"
     )
@@ -572,7 +598,7 @@ def _encounter_pass(
             items = [it for j, it in enumerate(items) if not j or it[0] != items[j - 1][0]]
     choices = choice_list(
         inp.own, course, [it[3] for it in items], [it[4] for it in items], [it[2] for it in items],
-        params, inp.target, sink,
+        params, inp.target, sink, inp.step_dt_s,
     )  # fmt: skip
     ids = obstacles.ids
     notes = []
@@ -600,7 +626,7 @@ def _strengths_for(
         # through encounter_index (the by-id look-up of strength_pairs, ids being unique in
         # valid input): only obstacles with an encounter with a role or risk can have C_vi != 0
         return _encounter_pass(inp, params, keep, sink, inp.own.course_rad, True, False)[:2]
-    choices = strength_pairs(inp.own, obstacles, inp.encounters, params, inp.target, sink, idx)
+    choices = strength_pairs(inp.own, obstacles, inp.encounters, params, inp.target, sink, idx, inp.step_dt_s)
     cv = np.array([c for c, _ in choices], dtype=float)
     ids = obstacles.ids if isinstance(obstacles, ObstacleArrays) else None
     notes = tuple(
@@ -629,8 +655,9 @@ def _colregs_rules(
     * stand on (crossing stand-on, being overtaken; Rule 17): keep course (candidates within
       ``stand_on_half_angle_deg`` of own course) until Rule 17(b) applies
       (:func:`~guidance_service.planners.vortex.stand_on_acts`), then no turn to port for a
-      vessel on the port side. The vortex of such an encounter is zero until 17(b) (vortex.py),
-      but the circle-theorem flow alone would bend the course.
+      vessel on the port side and, overtaken, out of the other's track (``turn_away``). The
+      vortex of such an encounter is zero until 17(b) (vortex.py), but the circle-theorem flow
+      alone would bend the course.
 
     The candidates are narrowed as a Python list of flags; the not-ahead-of-bow rule evaluates
     the course-line test and the along-track distance (plain floats, the same operations) only
@@ -654,7 +681,8 @@ def _apply_rules(
 ) -> tuple[np.ndarray, tuple[str, ...]]:
     """:func:`_colregs_rules` given the acted-on encounters and the give-way ids
     (:func:`_active_encounters`); the parameters are read once, Rule 17(b)
-    (:func:`~guidance_service.planners.vortex.stand_on_acts_radius`) is written out.
+    (:func:`~guidance_service.planners.colregs_filter.stand_on_acts`) is called with the same
+    arguments as :func:`~guidance_service.planners.vortex.stand_on_acts_radius`.
     ``step_len``: ``|step_vec|`` if known (the kernels' lengths equal numpy's ``abs``)."""
     if not active:
         return admissible, ()
@@ -665,6 +693,11 @@ def _apply_rules(
     bow_ok = params.give_way_not_ahead
     cf = params.circle_factor
     so_cpa, so_tcpa = params.stand_on_cpa_factor, params.stand_on_tcpa_s
+    own_speed = inp.own.speed_mps
+    turn = math.radians(params.stand_on_turn_deg)
+    turn_rate = math.radians(params.stand_on_turn_rate_deg_s)
+    margin = params.stand_on_act_margin
+    sin_turn = math.sin(turn)
     overtaken, crossing, overtaking, stand_on = (
         Situation.OVERTAKEN,
         Situation.CROSSING,
@@ -680,11 +713,45 @@ def _apply_rules(
     for enc, state, speed in active:
         sit = enc.situation
         if sit is overtaken or (sit is crossing and enc.role is stand_on):
-            if enc.cpa_m < so_cpa * (cf * state[4]) and 0.0 <= enc.tcpa_s <= so_tcpa:  # stand_on_acts
-                if enc.relative_bearing_rad >= 0.0:
-                    continue
-                name = "Rule 17(c) no port turn"
-                rule = no_port_turn(course, dn, de)
+            if stand_on_acts(
+                enc.cpa_m,
+                enc.tcpa_s,
+                so_cpa * (cf * state[4]),
+                own_speed,
+                turn,
+                turn_rate,
+                margin,
+                so_tcpa,
+                inp.step_dt_s,
+            ):
+                # Rule 17(b): no turn to port for a vessel on the port side (17(c)), then, when
+                # overtaken, out of the other's track (colregs_filter.turn_away); each rule is
+                # skipped if it would empty the set
+                acts: list[tuple[str, np.ndarray]] = []
+                if enc.relative_bearing_rad < 0.0:
+                    acts.append(("Rule 17(c) no port turn", no_port_turn(course, dn, de)))
+                if sit is overtaken and speed > 0.0:  # out of the overtaking vessel's track
+                    side = turn_away_side(origin_n, origin_e, state, speed)
+                    away = turn_away(state[2] / speed, state[3] / speed, side, sin_turn, dn, de)
+                    acts.append(("Rule 17(b) turn away from its track", away))
+                for name, rule in acts:
+                    if kept < 0:
+                        allowed = admissible.tolist()
+                        kept = allowed.count(True)
+                    removed = [
+                        j for j, (a, r) in enumerate(zip(allowed, rule.tolist(), strict=True)) if a and not r
+                    ]
+                    k = kept - len(removed)
+                    if not k:
+                        notes.append(f"{enc.obstacle_id}: {name} would remove all candidates, skipped")
+                        continue
+                    if removed:
+                        notes.append(f"{enc.obstacle_id}: {name} removed {len(removed)}")
+                        for j in removed:
+                            allowed[j] = False
+                        kept = k
+                        changed = True
+                continue
             elif giving_way:
                 if not suspended:
                     suspended = f"Rule 17(a) suspended, giving way to {', '.join(giving_way)}"

@@ -43,7 +43,8 @@ Rules applied (the encounter's situation and role come from the assessment):
 * Overtaking (Rule 13, own ship overtakes): either side is allowed; keep the side own ship is
   already on (obstacle on the port bow or dead ahead -> pass it to port = starboard sign).
 * Stand-on (crossing stand-on, overtaken; Rule 17(a)): no vortex, keep course, unless Rule 17(b)
-  applies (``cpa < stand_on_cpa_factor * a`` and ``0 <= tcpa <= stand_on_tcpa_s``): then the sign
+  applies (:func:`stand_on_acts`: ``cpa < stand_on_cpa_factor * a`` and the TCPA within the time
+  the action needs, capped at ``stand_on_tcpa_s``): then the sign
   that deflects own ship to starboard (never to port for a vessel on own port side).
 * Static obstacles (speed below ``static_speed_mps``), encounters without risk of collision,
   obstacles without an encounter: no vortex (the circle theorem alone keeps the flow out).
@@ -71,6 +72,7 @@ from typing import TYPE_CHECKING
 
 from guidance_service.encounters.types import Encounter, Role, Situation
 from guidance_service.frames import ned_to_body
+from guidance_service.planners.colregs_filter import stand_on_acts as _stand_on_acts
 from guidance_service.world import Obstacle, OwnShip
 from guidance_service.world.obstacles import ObstacleArrays, ObstacleState, state_of
 
@@ -126,17 +128,33 @@ def _astern_sign(own: OwnShip, north_m: float, east_m: float, vn: float, ve: flo
     return 1.0 if cross > 0.0 else -1.0
 
 
-def stand_on_acts(obstacle: Obstacle, encounter: Encounter, params: StreamFunctionParams) -> bool:
-    """Rule 17(b) for the stand-on vessel: ``cpa < stand_on_cpa_factor * a`` and
-    ``0 <= tcpa <= stand_on_tcpa_s`` (the give-way vessel is evidently not acting)."""
-    return stand_on_acts_radius(obstacle.radius_m, encounter, params)
+def stand_on_acts(
+    obstacle: Obstacle, encounter: Encounter, params: StreamFunctionParams, own_speed_mps: float
+) -> bool:
+    """Rule 17(b) for the stand-on vessel (:func:`~guidance_service.planners.colregs_filter.stand_on_acts`)
+    with clearance ``stand_on_cpa_factor * a`` (the give-way vessel is evidently not acting)."""
+    return stand_on_acts_radius(obstacle.radius_m, encounter, params, own_speed_mps)
 
 
-def stand_on_acts_radius(radius_m: float, encounter: Encounter, params: StreamFunctionParams) -> bool:
-    """:func:`stand_on_acts` for an obstacle of radius ``radius_m``."""
-    a = params.circle_radius(radius_m)
-    return (
-        encounter.cpa_m < params.stand_on_cpa_factor * a and 0.0 <= encounter.tcpa_s <= params.stand_on_tcpa_s
+def stand_on_acts_radius(
+    radius_m: float,
+    encounter: Encounter,
+    params: StreamFunctionParams,
+    own_speed_mps: float,
+    lead_s: float = 0.0,
+) -> bool:
+    """:func:`stand_on_acts` for an obstacle of radius ``radius_m``; ``lead_s`` the planner step
+    time (``PlannerInput.step_dt_s``)."""
+    return _stand_on_acts(
+        encounter.cpa_m,
+        encounter.tcpa_s,
+        params.stand_on_cpa_factor * params.circle_radius(radius_m),
+        own_speed_mps,
+        math.radians(params.stand_on_turn_deg),
+        math.radians(params.stand_on_turn_rate_deg_s),
+        params.stand_on_act_margin,
+        params.stand_on_tcpa_s,
+        lead_s,
     )
 
 
@@ -198,6 +216,7 @@ def _choice(
     params: StreamFunctionParams,
     target: tuple[float, float],
     sink: float,
+    lead_s: float = 0.0,
 ) -> tuple[float, str]:
     """:func:`_choose` as a plain ``(strength, reason)`` pair (no dataclass on the hot path)."""
     speed = math.hypot(state[2], state[3])  # Obstacle.speed_mps
@@ -212,7 +231,7 @@ def _choice(
         return 0.0, "no risk"
     sit = encounter.situation
     if role == Role.STAND_ON or sit == Situation.OVERTAKEN:
-        if not stand_on_acts_radius(state[4], encounter, params):
+        if not stand_on_acts_radius(state[4], encounter, params, own.speed_mps, lead_s):
             return 0.0, "Rule 17(a): stand on"
         # the starboard push is never a turn to port, whatever side the other vessel is on
         sign = _starboard_sign(own, state[0], state[1])
@@ -242,6 +261,7 @@ def choice_list(
     params: StreamFunctionParams,
     target: tuple[float, float],
     sink: float,
+    lead_s: float = 0.0,
 ) -> list[tuple[float, str]]:
     """:func:`_choice` for many obstacles at once: the same operations on plain floats, the
     parameters read once (``course`` = ``own.course_rad``, ``speeds[k]`` = the speed of
@@ -250,6 +270,10 @@ def choice_list(
     static = params.static_speed_mps
     cf = params.circle_factor
     so_cpa, so_tcpa = params.stand_on_cpa_factor, params.stand_on_tcpa_s
+    own_speed = own.speed_mps
+    turn = math.radians(params.stand_on_turn_deg)
+    turn_rate = math.radians(params.stand_on_turn_rate_deg_s)
+    margin = params.stand_on_act_margin
     gain, vmin, vmax = params.vortex_gain, params.vortex_min, params.vortex_max
     tn, te = target
     on, oe = own.north_m, own.east_m
@@ -275,7 +299,9 @@ def choice_list(
         a = cf * r  # params.circle_radius
         cpa = enc.cpa_m
         is_stand_on = role == stand_on or sit == overtaken
-        if is_stand_on and not (cpa < so_cpa * a and 0.0 <= enc.tcpa_s <= so_tcpa):  # stand_on_acts
+        if is_stand_on and not _stand_on_acts(
+            cpa, enc.tcpa_s, so_cpa * a, own_speed, turn, turn_rate, margin, so_tcpa, lead_s
+        ):  # stand_on_acts_radius
             out.append((0.0, "Rule 17(a): stand on"))
             continue
         # _magnitude
@@ -350,6 +376,7 @@ def strength_pairs(
     target: tuple[float, float],
     sink: float,
     indices: Sequence[int] | None = None,
+    lead_s: float = 0.0,
 ) -> list[tuple[float, str]]:
     """:func:`vortex_strengths` as plain ``(strength, reason)`` pairs."""
     by_id = encounters if isinstance(encounters, dict) else {e.obstacle_id: e for e in encounters}
@@ -369,7 +396,7 @@ def strength_pairs(
         states.append(state)
         encs.append(get(oid))
     speeds = [math.hypot(s[2], s[3]) for s in states]
-    chosen = choice_list(own, own.course_rad, states, speeds, encs, params, target, sink)
+    chosen = choice_list(own, own.course_rad, states, speeds, encs, params, target, sink, lead_s)
     if not n_over:
         return chosen
     it = iter(chosen)

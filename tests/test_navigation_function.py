@@ -979,10 +979,13 @@ def test_overtaken_stand_on_moves_out_of_the_track_to_starboard(method):
     inp = PlannerInput(WS, own, START, TARGET, obs, (enc,), 0.0, 5.0)
     if method == "nf":
         res = step(inp, P, Variant.COLREGS)
+        turn_deg = P.colregs.stand_on_turn_deg
     else:
-        res = sf.step(inp, sf.StreamFunctionParams(), Variant.COLREGS)
+        sp = sf.StreamFunctionParams()
+        res = sf.step(inp, sp, Variant.COLREGS)
+        turn_deg = sp.stand_on_turn_deg
     assert res.candidates > 0
     assert any("Rule 17(b) stand-on acts" in n for n in res.notes) or method == "sf"
     d = sub(res.next_waypoint, START)
     turn = wrap_pi(math.atan2(d[1], d[0]) - math.pi)  # + = starboard (west when heading south)
-    assert turn >= math.radians(30.0) - 1e-9, res.notes
+    assert turn >= math.radians(turn_deg) - 1e-9, res.notes  # off its course = off own course here

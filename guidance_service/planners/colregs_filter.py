@@ -102,8 +102,8 @@ class ColregsFilterParams:
         2.5,
         lo=0.0,
         unit="m",
-        doc="Rule 17(b): the stand-on vessel acts when CPA falls below this (= the assessment's "
-        "safety distance)",
+        doc="Rule 17(b): the stand-on vessel acts only for a CPA below this (and below "
+        "stand_on_clearance_factor x radius); a give-way CPA below it suspends 17(a)",
     )
     stand_on_act_tcpa_s: float = field_spec(
         20.0, lo=0.0, unit="s", doc="Rule 17(b): ... and the closest approach is at most this far ahead"

@@ -164,6 +164,7 @@ def test_the_demo_run_reaches_the_dashboard_with_state_and_traffic(tmp_path, mon
     assert seen.get("ok"), seen
     run = seen["res"].run
     assert run is not None and run.reached and not run.collision, seen["res"].error
-    # exit 0 only when also COLREGs-compliant; the default (02_head_on, sf) is a known C4a
-    # failure of the evaluator (tests/evaluation_known.py), pinned in process by the suite
-    assert status == (0 if run.evaluation.compliant else 1)
+    # exit 0: reached without collision (the COLREGs verdict is reported, not an exit condition
+    # without --require-compliant; the default 02_head_on/sf is a known C4a failure,
+    # tests/evaluation_known.py)
+    assert status == 0

@@ -23,6 +23,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+from guidance_service.hostport import split_host_port
 from guidance_service.params.schema import ParamError, field_spec
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -74,20 +75,8 @@ def parse_endpoint(endpoint: str) -> Endpoint:
     if protocol not in IP_PROTOCOLS:
         allowed = ", ".join(IP_PROTOCOLS + UNIX_PROTOCOLS)
         raise ValueError(f"zenoh endpoint {endpoint!r}: unknown protocol {protocol!r} (allowed: {allowed})")
-    if rest.startswith("["):
-        host, bracket, port_text = rest[1:].partition("]")
-        if not bracket or not port_text.startswith(":"):
-            raise ValueError(f"zenoh endpoint {endpoint!r}: IPv6 address must be [addr]:port")
-        port_text = port_text[1:]
-    else:
-        host, colon, port_text = rest.rpartition(":")
-        if not colon or ":" in host:
-            raise ValueError(f"zenoh endpoint {endpoint!r}: address must be host:port ([addr]:port for IPv6)")
-    if not host:
-        raise ValueError(f"zenoh endpoint {endpoint!r}: empty host")
-    if not port_text.isdigit() or not 0 <= int(port_text) <= 65535:
-        raise ValueError(f"zenoh endpoint {endpoint!r}: port must be 0..65535, got {port_text!r}")
-    return Endpoint(endpoint, protocol, host, int(port_text))
+    host, port = split_host_port(rest, f"zenoh endpoint {endpoint!r}")
+    return Endpoint(endpoint, protocol, host, port)
 
 
 def check_endpoints(

@@ -20,6 +20,7 @@ from typing import Any, Protocol
 
 from guidance_service.dashboard.figure import render_png_bytes
 from guidance_service.dashboard.sse import Client, dumps, stream
+from guidance_service.hostport import split_host_port
 
 DEFAULT_HTTP = "127.0.0.1:8080"
 STATIC_FILES = {
@@ -36,19 +37,7 @@ log = logging.getLogger(__name__)
 def parse_http(text: str, allow_non_loopback: bool = False) -> tuple[str, int]:
     """``(host, port)`` of ``HOST:PORT`` (``[v6]:PORT`` for IPv6; port 0 picks a free one).
     ``ValueError`` for bad syntax, or a non-loopback host without ``allow_non_loopback``."""
-    if text.startswith("["):
-        host, bracket, rest = text[1:].partition("]")
-        if not bracket or not rest.startswith(":"):
-            raise ValueError(f"--http {text!r}: IPv6 address must be [addr]:port")
-        port_text = rest[1:]
-    else:
-        host, colon, port_text = text.rpartition(":")
-        if not colon or ":" in host:
-            raise ValueError(f"--http {text!r} is not HOST:PORT, e.g. {DEFAULT_HTTP}")
-    if not host:
-        raise ValueError(f"--http {text!r}: empty host")
-    if not port_text.isdigit() or not 0 <= int(port_text) <= 65535:
-        raise ValueError(f"--http {text!r}: port must be 0..65535")
+    host, port = split_host_port(text, f"--http {text!r}")
     if not allow_non_loopback:
         try:
             loopback = host == "localhost" or ipaddress.ip_address(host).is_loopback
@@ -59,7 +48,7 @@ def parse_http(text: str, allow_non_loopback: bool = False) -> tuple[str, int]:
                 f"--http {text!r} is not a loopback address; serving on a network interface "
                 "needs --allow-non-loopback"
             )
-    return host, int(port_text)
+    return host, port
 
 
 def load_static() -> dict[str, tuple[bytes, str]]:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 from pathlib import Path
@@ -100,7 +99,6 @@ def test_start_inside_the_keep_out_radius_cuts_the_radius():
     assert o.radius_m == pytest.approx(ss.START_CLEARANCE_FRACTION * d0, abs=2e-3)
 
 
-@pytest.mark.skipif(importlib.util.find_spec("trafficgen") is None, reason="needs the 'scenarios' extra")
 def test_regeneration_reproduces_the_committed_files():
     files = ss.regenerate()
     assert sorted(files) == [f.name for f in scenario_files("standard")]

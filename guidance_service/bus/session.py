@@ -12,24 +12,42 @@ Endpoints are ``<protocol>/<host>:<port>[?metadata][#config]`` with protocol ``t
 ``tls``, ``quic`` or ``ws``, or ``unixsock-stream/<path>``; listen port 0 picks a free port.
 Opening: a *client* fails (:class:`ZenohOpenError`) when no connect endpoint answers; a *peer*
 opens and keeps retrying its connect endpoints; a listen endpoint in use fails the open.
-Topologies: ``docs/links.md``.
+Security (``[zenoh.tls]``, ``[zenoh.auth]``, ``[zenoh.access_control]``,
+:mod:`guidance_service.bus.security`): the settings of :func:`security_settings` are inserted after
+the endpoint settings; the credentials file is read when the configuration is built, and every
+file named is checked to exist first (a ``ValueError`` naming the key). Topologies:
+``docs/links.md``; the secured bus: ``docs/bus-security.md``.
 """
 
 from __future__ import annotations
 
 import ipaddress
 import json
+import logging
+import os
+import stat
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
+from guidance_service.bus.security import (
+    AccessControlParams,
+    AuthParams,
+    TlsParams,
+    parse_credentials,
+    security_settings,
+)
 from guidance_service.hostport import split_host_port
 from guidance_service.params.schema import ParamError, field_spec
 
 if TYPE_CHECKING:  # pragma: no cover
     import zenoh
 
+log = logging.getLogger(__name__)
+
 MODES = ("peer", "client")
+#: the modes :func:`zenoh_config` builds; ``router`` only for ``guidance_service.bus.router``
+SESSION_MODES = (*MODES, "router")
 IP_PROTOCOLS = ("tcp", "udp", "tls", "quic", "ws")
 UNIX_PROTOCOLS = ("unixsock-stream",)
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
@@ -99,21 +117,53 @@ def check_endpoints(
     return tuple(listen), tuple(connect)
 
 
-def zenoh_config(
+def check_secret_file(key: str, path: str, *, private: bool = False) -> None:
+    """``ValueError`` naming ``key`` when ``path`` is not a readable regular file; with
+    ``private``, a warning (logged, not fatal) when it is readable by group or others."""
+    try:
+        st = os.stat(path)
+    except OSError as exc:
+        raise ValueError(f"zenoh.{key}: cannot read {path!r}: {exc.strerror or exc}") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise ValueError(f"zenoh.{key}: {path!r} is not a regular file")
+    if not os.access(path, os.R_OK):
+        raise ValueError(f"zenoh.{key}: {path!r} is not readable")
+    if private and st.st_mode & 0o077:
+        log.warning(
+            "zenoh.%s: %s is readable by group or others (mode %o); chmod 600 it",
+            key,
+            path,
+            st.st_mode & 0o777,
+        )
+
+
+def read_credentials(path: str) -> tuple[str, str]:
+    """``(user, password)`` of ``auth.credentials_file`` (:func:`parse_credentials`); ``ValueError``
+    naming the key (never quoting the password)."""
+    check_secret_file("auth.credentials_file", path, private=True)
+    try:
+        with open(path, encoding="utf-8") as fh:
+            text = fh.read(4096)
+        return parse_credentials(text, f"zenoh.auth.credentials_file {path!r}")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ValueError(f"zenoh.auth.credentials_file: cannot read {path!r}: {exc}") from None
+
+
+def zenoh_settings(
     mode: str,
     listen: Sequence[str] = (),
     connect: Sequence[str] = (),
     *,
     allow_non_loopback: bool = False,
-) -> zenoh.Config:
-    """A ``zenoh.Config`` using only the given endpoints, multicast and gossip scouting off.
-
-    Raises ``ValueError`` for a bad mode or endpoint, a non-loopback listen endpoint without
-    ``allow_non_loopback``, a client with listen endpoints or without connect endpoints.
-    """
-    import zenoh
-
-    if mode not in MODES:
+    tls: TlsParams | None = None,
+    auth: AuthParams | None = None,
+    access_control: AccessControlParams | None = None,
+    credentials: tuple[str, str] | None = None,
+) -> dict[str, Any]:
+    """The ``zenoh.Config`` keys (``insert_json5`` path -> JSON value) of a session: the one
+    mapping of our parameters to Zenoh's configuration (pure: no file is read). ``ValueError``
+    as :func:`zenoh_config` for bad modes, endpoints or missing TLS keys."""
+    if mode not in SESSION_MODES:
         raise ValueError(f"zenoh mode must be one of {', '.join(MODES)}, got {mode!r}")
     listen_t, connect_t = check_endpoints(listen, connect, allow_non_loopback=allow_non_loopback)
     if mode == "client":
@@ -121,8 +171,12 @@ def zenoh_config(
             raise ValueError("a zenoh client does not listen: give connect endpoints only (or use mode peer)")
         if not connect_t:
             raise ValueError("a zenoh client needs at least one connect endpoint")
-    config = zenoh.Config()
-    settings = {
+    tls = tls or TlsParams()
+    try:
+        tls.check(listen_t, connect_t)
+    except ParamError as exc:
+        raise ValueError(f"zenoh.{exc}") from None
+    settings: dict[str, Any] = {
         "mode": mode,
         "listen/endpoints": list(listen_t),
         "listen/exit_on_failure": True,
@@ -131,11 +185,61 @@ def zenoh_config(
         "scouting/gossip/enabled": False,
         "adminspace/enabled": False,
     }
+    settings.update(
+        security_settings(
+            tls, auth or AuthParams(), access_control or AccessControlParams(), credentials=credentials
+        )
+    )
+    return settings
+
+
+def zenoh_config(
+    mode: str,
+    listen: Sequence[str] = (),
+    connect: Sequence[str] = (),
+    *,
+    allow_non_loopback: bool = False,
+    tls: TlsParams | None = None,
+    auth: AuthParams | None = None,
+    access_control: AccessControlParams | None = None,
+    allow_router: bool = False,
+) -> zenoh.Config:
+    """A ``zenoh.Config`` using only the given endpoints, multicast and gossip scouting off, and
+    the security tables (module docstring).
+
+    Raises ``ValueError`` for a bad mode or endpoint, a non-loopback listen endpoint without
+    ``allow_non_loopback``, a client with listen endpoints or without connect endpoints, a TLS
+    endpoint without the certificates it needs, a missing file or a bad credentials file. Mode
+    ``router`` only with ``allow_router`` (:mod:`guidance_service.bus.router`).
+    """
+    import zenoh
+
+    if mode not in MODES and not (allow_router and mode == "router"):
+        raise ValueError(f"zenoh mode must be one of {', '.join(MODES)}, got {mode!r}")
+
+    tls = tls or TlsParams()
+    auth = auth or AuthParams()
+    args: dict[str, Any] = {
+        "allow_non_loopback": allow_non_loopback,
+        "tls": tls,
+        "auth": auth,
+        "access_control": access_control,
+    }
+    settings = zenoh_settings(mode, listen, connect, **args)  # the syntax first, then the files
+    for key, path in tls.files.items():
+        check_secret_file(key, path, private=key == "tls.private_key")
+    if auth.dictionary_file:
+        check_secret_file("auth.dictionary_file", auth.dictionary_file, private=True)
+    if auth.credentials_file:
+        credentials = read_credentials(auth.credentials_file)
+        settings = zenoh_settings(mode, listen, connect, credentials=credentials, **args)
+    config = zenoh.Config()
     for key, value in settings.items():
         try:
             config.insert_json5(key, json.dumps(value))
-        except Exception as exc:  # zenoh.ZError: zenoh's own endpoint parser disagrees
-            raise ValueError(f"zenoh config {key} = {value!r} rejected: {exc}") from None
+        except Exception as exc:  # zenoh.ZError: zenoh's own parser disagrees
+            shown = "(credentials)" if key == "transport/auth/usrpwd" else repr(value)
+            raise ValueError(f"zenoh config {key} = {shown} rejected: {exc}") from None
     return config
 
 
@@ -145,12 +249,24 @@ def open_session(
     connect: Sequence[str] = (),
     *,
     allow_non_loopback: bool = False,
+    tls: TlsParams | None = None,
+    auth: AuthParams | None = None,
+    access_control: AccessControlParams | None = None,
 ) -> zenoh.Session:
     """Open a session with :func:`zenoh_config`. ``ValueError`` for bad arguments,
-    :class:`ZenohOpenError` when Zenoh cannot open it. Close it with ``session.close()``."""
+    :class:`ZenohOpenError` when Zenoh cannot open it (for a TLS client: also a certificate the
+    listener refuses). Close it with ``session.close()``."""
     import zenoh
 
-    config = zenoh_config(mode, listen, connect, allow_non_loopback=allow_non_loopback)
+    config = zenoh_config(
+        mode,
+        listen,
+        connect,
+        allow_non_loopback=allow_non_loopback,
+        tls=tls,
+        auth=auth,
+        access_control=access_control,
+    )
     try:
         return zenoh.open(config)
     except Exception as exc:
@@ -161,15 +277,22 @@ def open_session(
 
 @dataclass(frozen=True, slots=True)
 class ZenohParams:
-    """The ``[zenoh]`` table shared by ``guidance-service`` and ``sil-vessel``."""
+    """The ``[zenoh]`` table of every command that opens a session (``guidance-service``,
+    ``sil-vessel``, ``guidance-dashboard --zenoh-config``)."""
 
     mode: str = field_spec("peer", choices=MODES, doc="peer or client")
     listen: tuple[str, ...] = field_spec((), doc="endpoints to listen on, e.g. tcp/127.0.0.1:7447")
     connect: tuple[str, ...] = field_spec((), doc="endpoints to connect to")
     allow_non_loopback: bool = field_spec(False, doc="allow listening on non-loopback interfaces")
+    tls: TlsParams = field_spec(TlsParams(), doc="certificates of tls/ and quic/ endpoints")
+    auth: AuthParams = field_spec(AuthParams(), doc="user/password authentication (usrpwd)")
+    access_control: AccessControlParams = field_spec(
+        AccessControlParams(), doc="Zenoh access-control list enforced by this node"
+    )
 
     def validate(self) -> None:
-        """Raise ``ParamError`` naming the key for bad endpoints or an inconsistent mode."""
+        """Raise ``ParamError`` naming the key for bad endpoints, an inconsistent mode, or a TLS
+        endpoint without the certificate keys it needs."""
         for key, endpoints in (("listen", self.listen), ("connect", self.connect)):
             for i, text in enumerate(endpoints):
                 try:
@@ -183,7 +306,28 @@ class ZenohParams:
             raise ParamError("listen", 'a zenoh client does not listen (use mode = "peer")')
         if self.mode == "client" and not self.connect:
             raise ParamError("connect", "a zenoh client needs at least one connect endpoint")
+        self.tls.check(self.listen, self.connect)
+
+    def config(self) -> zenoh.Config:
+        """:func:`zenoh_config` with these parameters."""
+        return zenoh_config(
+            self.mode,
+            self.listen,
+            self.connect,
+            allow_non_loopback=self.allow_non_loopback,
+            tls=self.tls,
+            auth=self.auth,
+            access_control=self.access_control,
+        )
 
     def open(self) -> zenoh.Session:
         """:func:`open_session` with these parameters."""
-        return open_session(self.mode, self.listen, self.connect, allow_non_loopback=self.allow_non_loopback)
+        return open_session(
+            self.mode,
+            self.listen,
+            self.connect,
+            allow_non_loopback=self.allow_non_loopback,
+            tls=self.tls,
+            auth=self.auth,
+            access_control=self.access_control,
+        )

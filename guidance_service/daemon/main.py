@@ -375,9 +375,12 @@ class Daemon:
         return 0
 
     def _warm_up(self) -> None:
-        """Serialise the effective configuration (status replies) and compile the planners."""
-        self._config_json = json.dumps(
-            to_mapping(self.cfg), sort_keys=True, separators=(",", ":"), default=str
+        """Serialise the effective configuration for the status replies (redacted:
+        :func:`guidance_service.bus.security.redact`) and compile the planners."""
+        from guidance_service.bus.security import redact
+
+        self._config_json = json.dumps(  # paths and secrets redacted: any bus peer may read it
+            redact(to_mapping(self.cfg)), sort_keys=True, separators=(",", ":"), default=str
         )
         t0 = time.perf_counter()
         planners.warm_up()  # compile or load the planner kernels before any link is open

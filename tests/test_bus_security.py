@@ -216,7 +216,7 @@ def test_the_security_tables_round_trip_through_check_config_toml():
     both = config_from_mapping({**tomllib.loads(to_toml(cfg)), "zenoh": {**to_mapping(z), "mode": "peer"}})
     again = config_from_mapping(tomllib.loads(to_toml(both)))
     assert again == both
-    assert len(again.zenoh.access_control.rules) == len(z.access_control.rules) == 10
+    assert len(again.zenoh.access_control.rules) == len(z.access_control.rules) == 13
 
 
 # ---------------------------------------------------------------- credentials

@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import importlib.util
 import os
+import re
 import socket
 import subprocess
 import sys
@@ -326,3 +327,54 @@ def test_the_fleet_tls_and_acl_example_runs_on_loopback(fleet, certs):
         for obj in (*subs, rogue_q):
             obj.undeclare()
         tel.close()
+
+
+def test_the_fleet_dashboard_runs_from_its_config_and_sees_only_the_allowed_traffic(fleet, tmp_path, capsys):
+    """guidance-dashboard --zenoh-config deploy/fleet-tls/dashboard.toml: it connects over mTLS and
+    draws the daemon's vessel and the AIS source's track; the SIL-source track put by a node
+    outside its key space is not drawn."""
+    from guidance_service.dashboard.server import main as dashboard_main
+    from guidance_service.models.cse1 import VesselState
+    from guidance_service.sim.scenario import ObstacleSpec
+    from guidance_service.wire import telemetry as tm
+    from sil_vessel.traffic import TrafficModel, TrafficPublisher
+
+    daemon_cfg = load_config(fleet["guidance-service"])
+    ais_z = load_toml(ZenohParams, fleet["ais-source"], "zenoh")
+    target = tmp_path / "fleet.png"
+    result: list[int] = []
+    runner = threading.Thread(
+        target=lambda: result.append(
+            dashboard_main(
+                [
+                    "--zenoh-config",
+                    str(fleet["dashboard"]),
+                    "--snapshot",
+                    str(target),
+                    "--snapshot-after",
+                    "2",
+                ]
+            )
+        )
+    )
+    with _opened(daemon_cfg.zenoh) as daemon, _opened(ais_z) as ais:
+        tel = TelemetryPublisher(daemon, daemon_cfg.vessel_id)
+        model = TrafficModel([ObstacleSpec("ts1", (-6.0, 0.0), (0.1, 0.0), 1.5)], report_interval_s=0.2)
+        ais_tracks = TrafficPublisher(ais, model, source="ais")
+        ghost_tracks = TrafficPublisher(
+            ais, TrafficModel([ObstacleSpec("ghost", (3.0, 3.0), (0.0, 0.0), 1.0)])
+        )
+        runner.start()
+        t = 0.0
+        while runner.is_alive() and t < 30.0:
+            tel.publish_state(tm.state_message("cse1", t, VesselState(1.0, 2.0, 0.5, 0.2, 0.0, 0.0)))
+            ais_tracks.publish_due(t)
+            ghost_tracks.publish_due(t)
+            t += 0.1
+            time.sleep(0.05)
+        runner.join(10.0)
+        tel.close()
+    assert result == [0]
+    assert ais_tracks.published > 0 and ghost_tracks.published > 0  # both were put
+    assert target.read_bytes()[:4] == b"\x89PNG"
+    assert re.search(r"wrote .*fleet\.png \(1 vessels, 1 tracks\)", capsys.readouterr().out)

@@ -204,9 +204,15 @@ class AccessControlParams:
 
     enabled: bool = field_spec(False, doc="enforce the access-control list")
     default_permission: str = field_spec("deny", choices=PERMISSIONS, doc="for messages no policy matches")
-    rules: tuple[AclRule, ...] = field_spec((), doc="[[zenoh.access_control.rules]]")
-    subjects: tuple[AclSubject, ...] = field_spec((), doc="[[zenoh.access_control.subjects]]")
-    policies: tuple[AclPolicy, ...] = field_spec((), doc="[[zenoh.access_control.policies]]")
+    rules: tuple[AclRule, ...] = field_spec(
+        (), doc="array of tables {id, permission, messages, flows, key_exprs} (docs/bus-security.md)"
+    )
+    subjects: tuple[AclSubject, ...] = field_spec(
+        (), doc="array of tables {id, cert_common_names, usernames, interfaces, link_protocols, zids}"
+    )
+    policies: tuple[AclPolicy, ...] = field_spec(
+        (), doc="array of tables {id, rules, subjects}: the rules granted to the subjects"
+    )
 
     def validate(self) -> None:
         """``ParamError`` naming the entry for a duplicate id or a policy naming an unknown id."""

@@ -331,3 +331,34 @@ class ZenohParams:
             auth=self.auth,
             access_control=self.access_control,
         )
+
+
+def zenoh_params_from_flags(
+    config_file: str | None,
+    mode: str | None = None,
+    listen: Sequence[str] = (),
+    connect: Sequence[str] = (),
+    *,
+    allow_non_loopback: bool = False,
+) -> ZenohParams:
+    """The ``[zenoh]`` table of ``config_file`` (TOML; None: the defaults) with command-line flags
+    over it: ``mode`` when given, ``listen``/``connect`` when non-empty (they replace the lists),
+    ``allow_non_loopback`` when true. ``ParamError`` naming the key (``zenoh.tls.certificate``)."""
+    from guidance_service.params.load import read_toml
+    from guidance_service.params.schema import from_mapping
+
+    data: dict[str, Any] = {}
+    if config_file:
+        table = read_toml(config_file).get("zenoh", {})
+        if not isinstance(table, dict):
+            raise ParamError("zenoh", f"{config_file}: expected a [zenoh] table")
+        data = dict(table)
+    if mode is not None:
+        data["mode"] = mode
+    if listen:
+        data["listen"] = list(listen)
+    if connect:
+        data["connect"] = list(connect)
+    if allow_non_loopback:
+        data["allow_non_loopback"] = True
+    return from_mapping(ZenohParams, data, "zenoh")

@@ -3,10 +3,12 @@
 ::
 
     guidance-dashboard [--zenoh-connect ENDPOINT]... [--zenoh-listen ENDPOINT]...
-                       [--zenoh-mode peer|client] [--http HOST:PORT] [--rate-hz HZ]
+                       [--zenoh-mode peer|client] [--zenoh-config FILE] [--http HOST:PORT] [--rate-hz HZ]
                        [--stale-after S] [--lost-after S] [--allow-non-loopback]
                        [--snapshot FILE.png] [--snapshot-after S]
 
+``--zenoh-config FILE`` reads the ``[zenoh]`` table of a TOML file (TLS, authentication:
+``docs/bus-security.md``); the ``--zenoh-*`` flags override its mode and endpoints.
 One Zenoh session (:mod:`guidance_service.bus.session`) subscribed to ``<vessels_prefix>/**``
 and ``<tracks_prefix>/**``; its callbacks decode each sample into the
 :class:`~guidance_service.dashboard.view_model.DashboardModel` under a lock. A ticker thread
@@ -260,8 +262,12 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="ENDPOINT",
         help="zenoh endpoint to listen on (repeatable; loopback only unless --allow-non-loopback)",
     )
+    p.add_argument("--zenoh-mode", choices=("peer", "client"), default=None, help="zenoh mode (default peer)")
     p.add_argument(
-        "--zenoh-mode", choices=("peer", "client"), default="peer", help="zenoh mode (default peer)"
+        "--zenoh-config",
+        default=None,
+        metavar="FILE",
+        help="TOML file whose [zenoh] table (endpoints, tls, auth) configures the session",
     )
     p.add_argument(
         "--http",
@@ -338,7 +344,7 @@ def _error(message: str, status: int) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the dashboard (module docstring)."""
     args = build_parser().parse_args(argv)
-    from guidance_service.bus.session import ZenohOpenError, open_session, zenoh_config
+    from guidance_service.bus.session import ZenohOpenError, zenoh_params_from_flags
 
     try:
         params = params_from_args(args)
@@ -349,8 +355,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise ValueError(f"--snapshot-after must be in [0, 3600] s, got {args.snapshot_after:g}")
         if args.snapshot is not None and not args.snapshot.lower().endswith(".png"):
             raise ValueError(f"--snapshot {args.snapshot!r}: the file name must end in .png")
-        zenoh_config(
-            args.zenoh_mode, args.zenoh_listen, args.zenoh_connect, allow_non_loopback=args.allow_non_loopback
+        zparams = zenoh_params_from_flags(
+            args.zenoh_config,
+            args.zenoh_mode,
+            args.zenoh_listen,
+            args.zenoh_connect,
+            allow_non_loopback=args.allow_non_loopback,
         )
     except ParamError as exc:
         flag = {"stale_after_s": "--stale-after", "lost_after_s": "--lost-after"}.get(exc.key, exc.key)
@@ -366,20 +376,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError as exc:
         return _error(f"cannot serve HTTP on {args.http}: {exc.strerror or exc}", 1)
     try:
-        session = open_session(
-            args.zenoh_mode, args.zenoh_listen, args.zenoh_connect, allow_non_loopback=args.allow_non_loopback
-        )
+        session = zparams.open()
     except (ZenohOpenError, ValueError) as exc:
         server.stop()
         return _error(str(exc), 1)
-    zenoh_text = (
-        f"zenoh {args.zenoh_mode}, listen {args.zenoh_listen or '[]'}, connect {args.zenoh_connect or '[]'}"
-    )
+    zenoh_text = f"zenoh {zparams.mode}, listen {list(zparams.listen)}, connect {list(zparams.connect)}"
     try:
         from guidance_service.bound_ports import resolve_listen_endpoints
 
         http_ports = [] if server.httpd is None else [server.address[1]]
-        for loc in resolve_listen_endpoints(args.zenoh_listen or (), http_ports):
+        for loc in resolve_listen_endpoints(zparams.listen, http_ports):
             print(f"{PROG}: listening zenoh={loc}", flush=True)  # the port it bound
         server.attach(session)
         if args.snapshot:

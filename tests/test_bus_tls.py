@@ -148,6 +148,73 @@ def test_a_missing_certificate_file_fails_before_zenoh_naming_the_key(tmp_path):
         ZenohParams(mode="client", connect=("tls/127.0.0.1:7447",), tls=tls).open()
 
 
+def test_a_listening_daemon_peer_enforces_its_own_acl_on_usrpwd_users(tmp_path):
+    """No router: the daemon listens (peer) with usrpwd and an ACL naming users; the user
+    ``ais`` may put only under seaguide/tracks/ais/**, the user ``viewer`` only subscribe."""
+    from guidance_service.bus.security import AccessControlParams, AclPolicy, AclRule, AclSubject
+
+    def secret_file(name: str, text: str) -> str:
+        p = tmp_path / name
+        p.write_text(text, encoding="utf-8")
+        os.chmod(p, 0o600)
+        return str(p)
+
+    users = secret_file("users", "ais:a-pass\nviewer:v-pass\n")
+    acl = AccessControlParams(
+        enabled=True,
+        rules=(
+            AclRule("ais_put", messages=("put",), flows=("ingress",), key_exprs=("seaguide/tracks/ais/**",)),
+            AclRule(
+                "sub", messages=("declare_subscriber",), flows=("ingress",), key_exprs=("seaguide/tracks/**",)
+            ),
+            AclRule("deliver", messages=("put",), flows=("egress",), key_exprs=("seaguide/tracks/**",)),
+            AclRule(
+                "learn",
+                messages=("declare_subscriber",),
+                flows=("egress",),
+                key_exprs=("seaguide/tracks/**",),
+            ),
+        ),
+        subjects=(AclSubject("ais", usernames=("ais",)), AclSubject("viewer", usernames=("viewer",))),
+        policies=(
+            AclPolicy(rules=("ais_put", "learn"), subjects=("ais",)),
+            AclPolicy(rules=("sub", "deliver"), subjects=("viewer",)),
+        ),
+    )
+    ep = f"tcp/127.0.0.1:{_free_port()}"
+    daemon_z = ZenohParams(listen=(ep,), auth=AuthParams(dictionary_file=users), access_control=acl)
+
+    def client(name: str, password: str) -> ZenohParams:
+        creds = AuthParams(credentials_file=secret_file(f"{name}.cred", f"{name}:{password}\n"))
+        return ZenohParams(mode="client", connect=(ep,), auth=creds)
+
+    with (
+        _opened(daemon_z) as daemon,
+        _opened(client("ais", "a-pass")) as ais,
+        _opened(client("viewer", "v-pass")) as viewer,
+    ):
+        at_daemon, at_viewer = _Keys(), _Keys()
+        subs = [
+            daemon.declare_subscriber("seaguide/tracks/**", at_daemon),
+            viewer.declare_subscriber("seaguide/tracks/**", at_viewer),
+        ]
+        assert _wait(
+            lambda: (ais.put("seaguide/tracks/ais/1", b"a"), at_viewer.has("seaguide/tracks/ais/1"))[1]
+        )
+        ais.put("seaguide/tracks/sil/ts1", b"x")  # outside its key space
+        viewer.put("seaguide/tracks/ais/2", b"x")  # a viewer may not put
+        ais.put("seaguide/tracks/ais/3", b"a")  # sentinel after the denied put on the same link
+        assert _wait(
+            lambda: at_daemon.has("seaguide/tracks/ais/3") and at_viewer.has("seaguide/tracks/ais/3")
+        )
+        time.sleep(0.3)
+        assert "seaguide/tracks/sil/ts1" not in at_daemon.key_list() + at_viewer.key_list()
+        assert "seaguide/tracks/ais/2" not in at_daemon.key_list()
+        assert at_daemon.has("seaguide/tracks/ais/1")  # the daemon's own subscriber: local to the ACL node
+        for sub in subs:
+            sub.undeclare()
+
+
 # ---------------------------------------------------------------- the fleet example
 
 
@@ -205,9 +272,9 @@ class _Keys:
             self.samples.append((str(sample.key_expr), sample.payload.to_bytes()))
 
     def has(self, key: str) -> bool:
-        return key in self.keys()
+        return key in self.key_list()
 
-    def keys(self) -> list[str]:
+    def key_list(self) -> list[str]:
         with self._lock:
             return [k for k, _ in self.samples]
 
@@ -310,7 +377,7 @@ def test_the_fleet_tls_and_acl_example_runs_on_loopback(fleet, certs):
         assert _wait(lambda: daemon_tracks.has("seaguide/tracks/ais/last"))
         time.sleep(0.3)  # margin for anything denied still in flight (none may arrive)
 
-        got = daemon_tracks.keys()
+        got = daemon_tracks.key_list()
         for denied in (
             "seaguide/tracks/sil/ghost",
             "seaguide/tracks/ais/from_dashboard",

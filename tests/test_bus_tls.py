@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import importlib.util
+import json
 import os
 import re
 import socket
@@ -445,3 +446,61 @@ def test_the_fleet_dashboard_runs_from_its_config_and_sees_only_the_allowed_traf
     assert ais_tracks.published > 0 and ghost_tracks.published > 0  # both were put
     assert target.read_bytes()[:4] == b"\x89PNG"
     assert re.search(r"wrote .*fleet\.png \(1 vessels, 1 tracks\)", capsys.readouterr().out)
+
+
+def test_the_fleet_daemon_process_answers_status_over_tls_redacted(fleet, tmp_path):
+    """guidance-service --config deploy/fleet-tls/guidance-service.toml (no vessel on its MAVLink
+    port: it opens the bus and serves status): the dashboard identity's query through the router
+    gets the daemon's configuration with every path redacted."""
+    state_file = tmp_path / "hidden-dir-xyz" / "mission.json"
+    cmd = [
+        sys.executable,
+        "-m",
+        "guidance_service.daemon.main",
+        "--config",
+        str(fleet["guidance-service"]),
+        "--mavlink",
+        f"udpout:127.0.0.1:{_free_port()}",
+        "--set",
+        f'mission.state_file="{state_file}"',
+        "--set",
+        "timeouts.shutdown_s=0.1",  # no vessel to hold on the way out
+    ]
+    proc = subprocess.Popen(
+        cmd,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+    )
+    try:
+        dash_z = load_toml(ZenohParams, fleet["dashboard"], "zenoh")
+        with _opened(dash_z) as dash:
+            replies: list = []
+
+            def answered() -> bool:
+                replies[:] = [
+                    r.ok for r in dash.get("seaguide/vessels/cse1/status", timeout=2.0) if r.ok is not None
+                ]
+                return bool(replies) or proc.poll() is not None
+
+            assert _wait(answered, 30.0) and proc.poll() is None, (
+                proc.stderr.read() if proc.poll() is not None else ""
+            )
+            assert len(replies) == 1
+            status = decode_message(pb.Status, replies[0].payload.to_bytes(), str(replies[0].encoding))
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(20)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+    assert proc.returncode == 0  # SIGTERM: a clean exit
+    assert status.vessel_id == "cse1"
+    config = json.loads(status.config_json)
+    assert config["zenoh"]["tls"]["mtls"] is True
+    for key in ("root_ca_certificate", "certificate", "private_key"):
+        assert config["zenoh"]["tls"][key] == "<redacted>"
+    assert config["mission"]["state_file"] == "<redacted>"
+    assert str(tmp_path) not in status.config_json and "hidden-dir-xyz" not in status.config_json

@@ -62,8 +62,8 @@ def certs(tmp_path_factory) -> Path:
     return out
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
+def _free_port(kind: int = socket.SOCK_STREAM) -> int:
+    with socket.socket(socket.AF_INET, kind) as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
 
@@ -95,9 +95,12 @@ def _tls(certs: Path, name: str | None, mtls: bool = True) -> TlsParams:
 # ---------------------------------------------------------------- mTLS and usrpwd
 
 
-@pytest.mark.parametrize("listener_mtls", [True, False])
-def test_mtls_refuses_a_client_without_a_certificate_or_with_one_from_another_ca(certs, listener_mtls):
-    ep = f"tls/127.0.0.1:{_free_port()}"
+@pytest.mark.parametrize(("protocol", "listener_mtls"), [("tls", True), ("tls", False), ("quic", True)])
+def test_mtls_refuses_a_client_without_a_certificate_or_with_one_from_another_ca(
+    certs, protocol, listener_mtls
+):
+    kind = socket.SOCK_DGRAM if protocol == "quic" else socket.SOCK_STREAM
+    ep = f"{protocol}/127.0.0.1:{_free_port(kind)}"
     listener = ZenohParams(listen=(ep,), tls=_tls(certs, "seaguide-router", mtls=listener_mtls))
 
     def client(name: str | None) -> ZenohParams:

@@ -1,6 +1,8 @@
 """Zenoh sessions on explicit endpoints only (eclipse-zenoh 1.x).
 
-Every session is built by :func:`zenoh_config`: ``mode`` ``peer`` or ``client`` (no router);
+Every session is built by :func:`zenoh_config` from the settings of :func:`zenoh_settings` (the
+one mapping of our keys to Zenoh's): ``mode`` ``peer`` or ``client`` (``router`` only for
+:mod:`guidance_service.bus.router`);
 ``listen/endpoints`` and ``connect/endpoints`` exactly as given (an empty listen list listens
 nowhere); multicast and gossip scouting off (a session talks only to the endpoints named; a
 listening peer routes for its clients, a peer does not forward between two other peers); the
@@ -13,9 +15,10 @@ Endpoints are ``<protocol>/<host>:<port>[?metadata][#config]`` with protocol ``t
 Opening: a *client* fails (:class:`ZenohOpenError`) when no connect endpoint answers; a *peer*
 opens and keeps retrying its connect endpoints; a listen endpoint in use fails the open.
 Security (``[zenoh.tls]``, ``[zenoh.auth]``, ``[zenoh.access_control]``,
-:mod:`guidance_service.bus.security`): the settings of :func:`security_settings` are inserted after
-the endpoint settings; the credentials file is read when the configuration is built, and every
-file named is checked to exist first (a ``ValueError`` naming the key). Topologies:
+:mod:`guidance_service.bus.security`): their settings follow the endpoint settings; every file
+named is checked to be a readable file (a ``ValueError`` naming the key, a warning for a private
+key or password file readable by group or others), and the credentials file is read, when the
+``zenoh.Config`` is built; the password exists only in that object. Topologies:
 ``docs/links.md``; the secured bus: ``docs/bus-security.md``.
 """
 

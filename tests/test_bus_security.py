@@ -387,3 +387,16 @@ def test_the_fleet_node_configs_parse_as_mtls_clients_of_the_router():
     for z in nodes:
         assert z.mode == "client" and z.tls.mtls and z.connect == ("tls/127.0.0.1:7447",)
     assert DaemonConfig().zenoh.tls == TlsParams()  # the default configuration stays plain loopback
+
+
+def test_listening_on_a_network_interface_without_tls_is_warned_about(caplog):
+    pytest.importorskip("zenoh")
+    from guidance_service.bus.session import zenoh_config
+
+    with caplog.at_level(logging.WARNING, logger="guidance_service.bus.session"):
+        zenoh_config("peer", ["tcp/0.0.0.0:0"], allow_non_loopback=True)
+    assert "without TLS" in caplog.text and "tcp/0.0.0.0:0" in caplog.text
+    caplog.clear()
+    with caplog.at_level(logging.WARNING, logger="guidance_service.bus.session"):
+        zenoh_config("peer", ["tcp/127.0.0.1:0"])
+    assert caplog.text == ""

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from guidance_service.bus.security import (
+    TLS_PROTOCOLS,
     AccessControlParams,
     AuthParams,
     TlsParams,
@@ -213,7 +214,8 @@ def zenoh_config(
     Raises ``ValueError`` for a bad mode or endpoint, a non-loopback listen endpoint without
     ``allow_non_loopback``, a client with listen endpoints or without connect endpoints, a TLS
     endpoint without the certificates it needs, a missing file or a bad credentials file. Mode
-    ``router`` only with ``allow_router`` (:mod:`guidance_service.bus.router`).
+    ``router`` only with ``allow_router`` (:mod:`guidance_service.bus.router`). A non-loopback
+    listen endpoint that is not ``tls/`` or ``quic/`` is logged as a warning.
     """
     import zenoh
 
@@ -229,6 +231,14 @@ def zenoh_config(
         "access_control": access_control,
     }
     settings = zenoh_settings(mode, listen, connect, **args)  # the syntax first, then the files
+    for text in listen:
+        ep = parse_endpoint(text)
+        if not ep.is_loopback and ep.protocol not in TLS_PROTOCOLS:
+            log.warning(
+                "zenoh listens on %s without TLS: anyone who reaches it can join the bus "
+                "(docs/bus-security.md)",
+                text,
+            )
     for key, path in tls.files.items():
         check_secret_file(key, path, private=key == "tls.private_key")
     if auth.dictionary_file:

@@ -299,6 +299,9 @@ def test_redact_value_examples():
     assert redact_value("seaguide/vessels") == "seaguide/vessels"
     assert redact_value("udpout:127.0.0.1:14550") == "udpout:127.0.0.1:14550"
     assert not is_sensitive_key("key_prefix") and is_sensitive_key("root_ca_certificate")
+    assert redact(
+        {"subjects": [{"usernames": ["ais", "viewer"], "cert_common_names": ["seaguide-ais"]}]}
+    ) == {"subjects": [{"usernames": [REDACTED, REDACTED], "cert_common_names": ["seaguide-ais"]}]}
 
 
 _word = st.text(string.ascii_lowercase + "_", min_size=1, max_size=12)

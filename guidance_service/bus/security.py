@@ -298,7 +298,17 @@ def parse_credentials(text: str, what: str = "credentials file") -> tuple[str, s
 
 # ------------------------------------------------------------------ redaction
 
-_SECRET_WORDS = ("password", "secret", "token", "credential", "private_key", "certificate", "passphrase")
+# a usrpwd user name is half of a credential: the ACL's usernames are hidden too
+_SECRET_WORDS = (
+    "password",
+    "secret",
+    "token",
+    "credential",
+    "private_key",
+    "certificate",
+    "passphrase",
+    "username",
+)
 _PATH_SUFFIXES = ("_file", "_path", "_dir", "_directory")
 _ENDPOINT = re.compile(r"^[a-z][a-z0-9-]*/")
 _UNIX_ENDPOINT = re.compile(r"^(unixsock-stream|unixpipe)/")

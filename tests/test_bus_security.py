@@ -403,3 +403,18 @@ def test_listening_on_a_network_interface_without_tls_is_warned_about(caplog):
     with caplog.at_level(logging.WARNING, logger="guidance_service.bus.session"):
         zenoh_config("peer", ["tcp/127.0.0.1:0"])
     assert caplog.text == ""
+
+
+def test_the_router_command_prints_the_zenohd_file_and_refuses_a_bad_one(tmp_path, capsys):
+    assert router.main(["--config", str(FLEET / "router.toml"), "--print-json5"]) == 0
+    assert capsys.readouterr().out == (FLEET / "zenohd.json5").read_text(encoding="utf-8")
+    bad = tmp_path / "router.toml"
+    for text, key in (
+        ("[zenoh]\nlisten = []\n", "zenoh.listen"),
+        ("[zenoh]\nmode = 'client'\n", "zenoh.mode"),
+        ("[zenoh]\nlisten = ['tls/127.0.0.1:1']\n", "zenoh.tls.certificate"),
+    ):
+        bad.write_text(text, encoding="utf-8")
+        assert router.main(["--config", str(bad)]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith(f"{router.PROG}: error: {key}") and err.count("\n") == 1, err

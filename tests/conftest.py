@@ -37,6 +37,7 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "seaguide"))
 UNIT, INTEGRATION, SIL = "unit", "integration", "sil"
 #: test module -> tier (every tests/test_*.py is in exactly one)
 TIERS: dict[str, str] = {
+    "test_ais_bridge": UNIT,
     "test_allocation": UNIT,
     "test_architecture": UNIT,
     "test_backstepping": UNIT,

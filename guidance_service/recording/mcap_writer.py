@@ -1,0 +1,154 @@
+"""Record Zenoh samples to an MCAP file with their protobuf schemas embedded (Foxglove opens it).
+
+:class:`McapRecorder` writes one channel per Zenoh key, schema = the protobuf message of the key
+(:func:`message_class_for_key`: ``Track`` under the tracks prefix, the telemetry messages under
+``<vessels prefix>/<id>/<topic>``), message encoding ``protobuf``, log time = receive time (UNIX
+ns). Samples on other keys, or that do not parse as their message, are counted (``skipped``),
+not written. :class:`ZenohRecorder` subscribes a session to key expressions and records every
+sample, the session's own puts included (Zenoh delivers them to the session's subscribers,
+except puts restricted to remote destinations such as the daemon's own Track).
+Thread-safe: Zenoh calls back from its own threads.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import threading
+import time
+from collections.abc import Sequence
+from typing import Any
+
+from google.protobuf.message import Message
+
+from guidance_service.bus.keys import DEFAULT_VESSELS_PREFIX, TELEMETRY_MESSAGES
+from guidance_service.tracks.params import DEFAULT_TRACKS_PREFIX
+from guidance_service.wire import telemetry_pb2
+from guidance_service.wire.track_pb2 import Track
+
+PROFILE = "seaguide"
+
+
+def message_class_for_key(
+    key: str, tracks_prefix: str = DEFAULT_TRACKS_PREFIX, vessels_prefix: str = DEFAULT_VESSELS_PREFIX
+) -> type[Message] | None:
+    """The protobuf message class carried on ``key``, or None for a key of no known message."""
+    key = str(key)
+    if key.startswith(tracks_prefix + "/") and key.count("/") == tracks_prefix.count("/") + 2:
+        return Track
+    if key.startswith(vessels_prefix + "/"):
+        parts = key[len(vessels_prefix) + 1 :].split("/")
+        if len(parts) == 2 and parts[1] in TELEMETRY_MESSAGES:
+            return getattr(telemetry_pb2, TELEMETRY_MESSAGES[parts[1]])
+    return None
+
+
+class McapRecorder:
+    """An MCAP file being written (:meth:`close` finishes it: summary, indexes)."""
+
+    def __init__(
+        self,
+        path: str,
+        *,
+        tracks_prefix: str = DEFAULT_TRACKS_PREFIX,
+        vessels_prefix: str = DEFAULT_VESSELS_PREFIX,
+        metadata: dict[str, dict[str, str]] | None = None,
+    ) -> None:
+        from mcap.writer import Writer
+        from mcap_protobuf.writer import _library_identifier
+
+        self.path = path
+        self.tracks_prefix = tracks_prefix
+        self.vessels_prefix = vessels_prefix
+        self._file = open(path, "wb")  # noqa: SIM115 - closed by close()
+        self._writer = Writer(self._file)
+        self._writer.start(profile=PROFILE, library=_library_identifier())
+        for name, data in (metadata or {}).items():
+            self._writer.add_metadata(name, data)
+        self._lock = threading.Lock()
+        self._schemas: dict[str, int] = {}
+        self._channels: dict[str, int] = {}
+        self._seq: dict[int, int] = {}
+        self.written = 0
+        self.skipped = 0
+        self.closed = False
+
+    def add_metadata(self, name: str, data: dict[str, str]) -> None:
+        """A metadata record (e.g. the effective configuration)."""
+        with self._lock:
+            if not self.closed:
+                self._writer.add_metadata(name, data)
+
+    def write(self, key: str, payload: bytes, log_time_ns: int | None = None) -> bool:
+        """Record one sample; False (counted in ``skipped``) for an unknown key, an unparsable payload,
+        or a closed recorder."""
+        cls = message_class_for_key(key, self.tracks_prefix, self.vessels_prefix)
+        if cls is None:
+            self.skipped += 1
+            return False
+        try:
+            cls.FromString(payload)
+        except Exception:
+            self.skipped += 1
+            return False
+        t = time.time_ns() if log_time_ns is None else log_time_ns
+        with self._lock:
+            if self.closed:
+                self.skipped += 1
+                return False
+            channel = self._channels.get(key)
+            if channel is None:
+                channel = self._register(key, cls)
+            seq = self._seq.get(channel, 0)
+            self._seq[channel] = seq + 1
+            self._writer.add_message(channel, log_time=t, data=payload, publish_time=t, sequence=seq)
+            self.written += 1
+        return True
+
+    def _register(self, key: str, cls: type[Message]) -> int:
+        from mcap.well_known import MessageEncoding, SchemaEncoding
+        from mcap_protobuf.schema import build_file_descriptor_set
+
+        name = cls.DESCRIPTOR.full_name
+        schema = self._schemas.get(name)
+        if schema is None:
+            data = build_file_descriptor_set(cls).SerializeToString()
+            schema = self._writer.register_schema(name=name, encoding=SchemaEncoding.Protobuf, data=data)
+            self._schemas[name] = schema
+        channel = self._writer.register_channel(
+            topic=key, message_encoding=MessageEncoding.Protobuf, schema_id=schema
+        )
+        self._channels[key] = channel
+        return channel
+
+    def close(self) -> None:
+        """Finish the file (idempotent)."""
+        with self._lock:
+            if self.closed:
+                return
+            self.closed = True
+            try:
+                self._writer.finish()
+            finally:
+                self._file.close()
+
+
+class ZenohRecorder:
+    """Subscribes ``session`` to ``selectors`` and writes every sample to ``recorder``."""
+
+    def __init__(self, session: Any, recorder: McapRecorder, selectors: Sequence[str]) -> None:
+        self.recorder = recorder
+        self._subs = [session.declare_subscriber(sel, self._on_sample) for sel in selectors]
+
+    def _on_sample(self, sample: Any) -> None:
+        try:
+            self.recorder.write(str(sample.key_expr), sample.payload.to_bytes())
+        except Exception:  # never raise into Zenoh's thread
+            self.recorder.skipped += 1
+
+    def close(self) -> None:
+        """Undeclare the subscribers, then finish the file."""
+        for s in self._subs:
+            with contextlib.suppress(Exception):  # already closed session
+                s.undeclare()
+        self._subs = []
+        self.recorder.close()

@@ -75,6 +75,7 @@ TIERS: dict[str, str] = {
     "test_tiers": UNIT,
     "test_track_table": UNIT,
     "test_wire": UNIT,
+    "test_ais_e2e": INTEGRATION,
     "test_bound_ports": INTEGRATION,
     "test_demo": INTEGRATION,
     "test_follow": INTEGRATION,

@@ -132,14 +132,14 @@ def load_config(path: str | None, overrides: Mapping[str, Any]) -> AisBridgeConf
     from guidance_service.params.load import read_toml
 
     data = read_toml(path) if path else {}
-    for dotted, value in overrides.items():  # dotted keys, one level of table at most
-        table, _, key = dotted.rpartition(".")
+    for dotted, value in overrides.items():
+        *tables, key = dotted.split(".")
         node = data
-        if table:
-            sub = node.get(table)
-            node = node.setdefault(table, {}) if isinstance(sub, dict) or sub is None else {}
-            if node is not data.get(table):
-                data[table] = node
+        for t in tables:
+            sub = node.get(t)
+            if not isinstance(sub, dict):
+                sub = node[t] = {}
+            node = sub
         node[key] = value
     return from_mapping(AisBridgeConfig, data)
 

@@ -16,6 +16,7 @@ Tables (``deploy/guidance-service.example.toml`` lists every key with its defaul
     [tracks]               # tracks in (TrackTableParams of guidance_service.tracks)
     [telemetry]            # telemetry out
     [logging]              # log level and format, tlog, run summary
+    [ais_out]              # the tracks to the ground station as AIS_VESSEL (mavlink.ais_out)
 
 :func:`load_config` builds :class:`DaemonConfig` from a file plus dotted-key overrides (the
 command-line flags) and raises :class:`~guidance_service.params.schema.ParamError` - one line
@@ -42,6 +43,7 @@ from guidance_service.bus.session import ZenohParams
 from guidance_service.control.params import ControllerParams
 from guidance_service.guidance.stepwise import GuidanceParams
 from guidance_service.identifiers import check_chunk, check_prefix
+from guidance_service.mavlink.ais_out import AisOutParams
 from guidance_service.mavlink.dialect import check_message_names
 from guidance_service.mavlink.endpoint import check_connection_string
 from guidance_service.params.load import read_toml
@@ -386,6 +388,7 @@ class DaemonConfig:
     tracks: TrackTableParams = field_spec(TrackTableParams(), doc="tracks in (guidance_service.tracks)")
     telemetry: TelemetryConfig = field_spec(TelemetryConfig(), doc="telemetry out")
     logging: LoggingConfig = field_spec(LoggingConfig(), doc="logs")
+    ais_out: AisOutParams = field_spec(AisOutParams(), doc="tracks to the ground station as AIS_VESSEL")
 
     def validate(self) -> None:
         try:

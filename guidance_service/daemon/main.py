@@ -256,6 +256,8 @@ class Daemon:
         self._phase = "idle"
         self._config_json = ""
         self._last_plan_key: tuple[int, int] | None = None
+        self.ais_out: Any = None
+        """The AIS_VESSEL forwarder (:mod:`guidance_service.mavlink.ais_out`), with a bus only."""
 
     @property
     def vessel(self) -> VesselLink:
@@ -355,6 +357,10 @@ class Daemon:
             self.log.emit("error", error=f"cannot open the Zenoh bus: {exc}")
             self.link.close()
             return 1
+        if cfg.ais_out.enabled and self.table is not None:
+            from guidance_service.mavlink.ais_out import AisForwarder
+
+            self.ais_out = AisForwarder(cfg.ais_out)
         self._log_start()
         cycle = self._first_cycle(loop.LoopParams.from_config(cfg))
         gc.collect()
@@ -444,6 +450,8 @@ class Daemon:
             self.table.expire(stamp)
         self._maybe_step(cycle, wall, now, stamp)
         self._publish(self.state, now, wall, cycle.due, cycle.periods)
+        if self.ais_out is not None:
+            self.ais_out.tick(link, self.table, stamp, wall)
         if self._exit_when_complete(cycle, now, wall):
             return True
         link.wait(min(cycle.next_tick - time.monotonic(), 0.05))

@@ -261,6 +261,6 @@ class AisForwarder:
                     rec.timestamp_s,
                     lat,
                     lon,
-                )  # fmt: skip
+                )
             )
         return out

@@ -38,6 +38,7 @@ UNIT, INTEGRATION, SIL = "unit", "integration", "sil"
 #: test module -> tier (every tests/test_*.py is in exactly one)
 TIERS: dict[str, str] = {
     "test_ais_bridge": UNIT,
+    "test_ais_out": UNIT,
     "test_allocation": UNIT,
     "test_architecture": UNIT,
     "test_backstepping": UNIT,

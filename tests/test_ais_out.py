@@ -114,7 +114,8 @@ def test_the_limiter_sends_the_nearest_first_within_the_rate_and_the_period():
 
 
 @given(
-    st.floats(-1e6, 1e6), st.floats(-1e6, 1e6), st.floats(0.0, 360.0, exclude_max=True), st.floats(0.0, 100.0),
+    st.floats(-1e6, 1e6), st.floats(-1e6, 1e6), st.floats(0.0, 360.0, exclude_max=True),
+    st.floats(0.0, 100.0),
     st.one_of(st.none(), st.floats(0.0, 359.99)), st.one_of(st.none(), st.floats(-720.0, 720.0)),
     st.floats(0.0, 1000.0), st.floats(0.0, 1000.0), st.integers(0, 15), st.floats(-1e5, 1e5),
 )  # fmt: skip

@@ -9,6 +9,8 @@ Subcommands are registered in :data:`SUBCOMMANDS` as ``(name, add_arguments, han
   (:mod:`guidance_service.cli.run`).
 * ``campaign``: run scenario sets with several methods in parallel on a local process pool or a
   Dask cluster and write campaign tables (:mod:`guidance_service.cli.campaign`).
+* ``replay``: feed a ``guidance-service --record-mcap`` recording back into the planners and
+  compare the decisions (:mod:`guidance_service.cli.replay`).
 
 Exit codes: 0 success (for ``follow``: the vessel reached the end of the path), 1 the run
 completed without reaching the goal or could not write its output, 2 bad arguments (one line
@@ -25,6 +27,7 @@ from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
 
 from guidance_service.cli.campaign import add_campaign, cmd_campaign
+from guidance_service.cli.replay import add_replay, cmd_replay
 from guidance_service.cli.run import add_run, cmd_run
 from guidance_service.frames import deg
 
@@ -172,6 +175,7 @@ SUBCOMMANDS: list[tuple[str, str, AddArguments, Handler]] = [
         add_campaign,
         cmd_campaign,
     ),
+    ("replay", "feed a guidance-service MCAP recording back into the planners", add_replay, cmd_replay),
 ]
 
 

@@ -368,6 +368,9 @@ class LoggingConfig:
     summary_file: str = field_spec(
         "", doc="write a JSON run summary (waypoints, Bézier control points, counters) here at exit"
     )
+    mcap_file: str = field_spec(
+        "", doc="record the Zenoh traffic (tracks in, telemetry out) to this MCAP file; '' = off"
+    )
 
 
 @dataclass(frozen=True, slots=True)

@@ -69,7 +69,7 @@ if TYPE_CHECKING:
 PROG = "guidance-service"
 VERSION = "0.1.0"
 #: flag -> config key it overrides (``--set KEY=VALUE`` sets any key)
-FLAG_KEYS = link_flag_keys("mavlink.url")
+FLAG_KEYS = {**link_flag_keys("mavlink.url"), "--record-mcap": "logging.mcap_file"}
 LEVELS = {"debug": 10, "info": 20, "warning": 30, "error": 40}
 #: events logged at a level other than info
 EVENT_LEVELS = {
@@ -109,6 +109,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     g.add_argument("--check-config", metavar="FILE", help="validate FILE, print the effective configuration")
     add_link_flags(p, FLAG_KEYS["--mavlink"], repeatable_mavlink=False)
+    p.add_argument("--record-mcap", metavar="PATH", help="record the Zenoh traffic (logging.mcap_file)")
     p.add_argument("--set", metavar="KEY=VALUE", action="append", default=[], help="override any dotted key")
     p.add_argument("--version", action="version", version=f"{PROG} {VERSION}")
     return p
@@ -257,6 +258,8 @@ class Daemon:
         self._config_json = ""
         self._last_plan_key: tuple[int, int] | None = None
         self.ais_out: Any = None
+        self.recorder: Any = None
+        """The MCAP recording of the bus (:mod:`guidance_service.recording`), when configured."""
         """The AIS_VESSEL forwarder (:mod:`guidance_service.mavlink.ais_out`), with a bus only."""
 
     @property
@@ -289,6 +292,10 @@ class Daemon:
             own_source=tel.own_track_source,
             status_provider=self._status,
         )
+        if self.cfg.logging.mcap_file:
+            from guidance_service.recording.mcap_writer import record_daemon
+
+            self.recorder = record_daemon(self.session, self.cfg, self._config_json, VERSION)
 
     def _status(self) -> Status:  # runs on a Zenoh thread: reads only attributes replaced atomically
         from guidance_service.wire.telemetry import status_message
@@ -718,7 +725,7 @@ class Daemon:
         self.log.emit("stop", reason=reason, hold=commanding, vessel_mode=link.custom_mode, armed=link.armed)
 
     def _close(self) -> None:
-        for obj in (self.subscriber, self.telemetry):
+        for obj in (self.subscriber, self.telemetry, self.recorder):
             if obj is not None:
                 try:
                     obj.close()

@@ -152,3 +152,25 @@ class ZenohRecorder:
                 s.undeclare()
         self._subs = []
         self.recorder.close()
+
+
+def record_daemon(session: Any, cfg: Any, config_json: str, version: str) -> ZenohRecorder:
+    """The daemon's recording (``logging.mcap_file``): its tracks in and its telemetry out, with the
+    effective configuration as the metadata record ``config`` (``{"json": ...}``, what
+    :mod:`guidance_service.recording.replay` reads back)."""
+    from guidance_service.bus.keys import tracks_selector, vessel_selector
+
+    rec = McapRecorder(
+        cfg.logging.mcap_file,
+        tracks_prefix=cfg.tracks.key_prefix,
+        vessels_prefix=cfg.telemetry.key_prefix,
+        metadata={
+            "config": {"json": config_json},
+            "seaguide": {"program": "guidance-service", "version": version, "vessel_id": cfg.vessel_id},
+        },
+    )
+    selectors = [
+        tracks_selector(cfg.tracks.key_prefix),
+        vessel_selector(cfg.vessel_id, cfg.telemetry.key_prefix),
+    ]
+    return ZenohRecorder(session, rec, selectors)

@@ -71,3 +71,23 @@ def geodetic_to_ned(
         origin.altitude_m,
     )
     return float(n), float(e)
+
+
+def geodetic_to_ned_many(
+    origin: GeodeticOriginLike, latitude_deg: list[float], longitude_deg: list[float]
+) -> tuple[list[float], list[float]]:
+    """:func:`geodetic_to_ned` of many points in one vectorised pymap3d call (a few us per point
+    instead of tens for a call each)."""
+    import numpy as np
+
+    if not latitude_deg:
+        return [], []
+    n, e, _ = pymap3d.geodetic2ned(
+        np.asarray(latitude_deg, dtype=float),
+        np.asarray(longitude_deg, dtype=float),
+        origin.altitude_m,
+        origin.latitude_deg,
+        origin.longitude_deg,
+        origin.altitude_m,
+    )
+    return np.atleast_1d(n).tolist(), np.atleast_1d(e).tolist()

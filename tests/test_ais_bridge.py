@@ -419,3 +419,17 @@ def test_the_example_config_is_valid_and_complete(capsys):
     assert ais_bridge.main(["--config", str(root / "deploy" / "ais-bridge.toml"), "--check-config"]) == 0
     out = capsys.readouterr().out
     assert '"sources"' in out and '"zenoh"' in out
+
+
+def test_feed_many_gives_the_reports_and_counts_of_feed_one_by_one():
+    lines = corpus_lines() + nmea({**POS, "lat": 60.0}) + nmea({**POS, "mmsi": 257000099, "lat": 63.5})
+    items = [(ln, T0 + i, i * 0.01) for i, ln in enumerate(lines)]
+    a = BridgeCore(origin=ORIGIN, max_range_m=3000_000.0)
+    one_by_one = [r for ln, u, m in items if (r := a.feed(ln, u, m)) is not None]
+    b = BridgeCore(origin=ORIGIN, max_range_m=3000_000.0)
+    batched = [r for i in range(0, len(items), 7) for r in b.feed_many(items[i : i + 7])]
+    assert len(batched) == len(one_by_one) > 40
+    for x, y in zip(batched, one_by_one, strict=True):
+        assert x._replace(north_m=0.0, east_m=0.0) == y._replace(north_m=0.0, east_m=0.0)
+        assert (x.north_m, x.east_m) == pytest.approx((y.north_m, y.east_m), abs=1e-6)
+    assert a.rejected == b.rejected and a.rejected["too_far"] > 0 and a.reports == b.reports == len(batched)

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import math
 from collections import OrderedDict
+from collections.abc import Iterable
 from typing import Any, NamedTuple
 
 from guidance_service.ais.decode import (
@@ -40,7 +41,7 @@ from guidance_service.ais.decode import (
     Rejected,
 )
 from guidance_service.ais.interval import report_interval_s
-from guidance_service.geodesy import GeodeticOriginLike, geodetic_to_ned
+from guidance_service.geodesy import GeodeticOriginLike, geodetic_to_ned, geodetic_to_ned_many
 from guidance_service.tracks.report import AIS_STATUS_NOT_DEFINED, TrackReport
 
 KNOT_MPS = 1852.0 / 3600.0
@@ -167,9 +168,11 @@ class BridgeCore:
     """Lines in, reports out: :class:`~guidance_service.ais.decode.Assembler` + the per-MMSI merge.
 
     No I/O and no clock: :meth:`feed` takes the line, its receive time on UNIX seconds (the
-    report timestamp) and a monotonic time (fragment timeouts). Counters: ``sentences`` (lines
-    fed), ``messages`` (complete messages), ``by_type``, ``rejected`` (reason -> count, every
-    reason of :data:`REASONS`), ``reports`` (position reports returned).
+    report timestamp) and a monotonic time (fragment timeouts); :meth:`feed_many` takes a batch
+    and converts the positions to north/east in one vectorised call (the same results, the
+    bridge's path: a conversion per report would cost more than the decoding). Counters:
+    ``sentences`` (lines fed), ``messages`` (complete messages), ``by_type``, ``rejected``
+    (reason -> count, every reason of :data:`REASONS`), ``reports`` (position reports returned).
     """
 
     def __init__(
@@ -221,8 +224,41 @@ class BridgeCore:
             return None
         return self.message(out, now_s)
 
-    def message(self, d: Decoded, now_s: float) -> TrackReport | None:
-        """One complete message (static data stored; a position report merged). Never raises."""
+    def feed_many(self, items: Iterable[tuple[bytes, float, float]]) -> list[TrackReport]:
+        """``(line, unix_s, mono_s)`` items; the reports they complete, in order (as :meth:`feed`)."""
+        origin = self.origin
+        out: list[TrackReport] = []
+        assembler_feed = self.assembler.feed
+        for line, unix_s, mono_s in items:
+            self.sentences += 1
+            d = assembler_feed(line, mono_s)
+            if d is None:
+                continue
+            if isinstance(d, Rejected):
+                self._reject(d)
+                continue
+            r = self.message(d, unix_s, origin=None)
+            if r is not None:
+                out.append(r)
+        if origin is None or not out:
+            return out
+        north, east = geodetic_to_ned_many(
+            origin, [r.latitude_deg for r in out], [r.longitude_deg for r in out]
+        )
+        kept = []
+        for r, n, e in zip(out, north, east, strict=True):
+            if self.max_range_m > 0.0 and math.hypot(n, e) > self.max_range_m:
+                self.reports -= 1
+                self._reject(Rejected("too_far", f"mmsi {r.mmsi}: {math.hypot(n, e) / 1000.0:.1f} km"))
+                continue
+            kept.append(r._replace(north_m=n, east_m=e))
+        return kept
+
+    def message(self, d: Decoded, now_s: float, *, origin: Any = ...) -> TrackReport | None:
+        """One complete message (static data stored; a position report merged). Never raises.
+        ``origin=None`` leaves north/east 0 and the range unchecked (:meth:`feed_many` does both)."""
+        if origin is ...:
+            origin = self.origin
         self.messages += 1
         self.by_type[d.msg_type] = self.by_type.get(d.msg_type, 0) + 1
         if d.msg is None:
@@ -239,7 +275,7 @@ class BridgeCore:
                     return None
             r = position_report(
                 d.msg_type, d.msg, now_s, self.static.get(mmsi, StaticData()),
-                origin=self.origin, max_range_m=self.max_range_m, source=self.source,
+                origin=origin, max_range_m=self.max_range_m, source=self.source,
             )  # fmt: skip
         except Exception as exc:  # defensive: a decoded field of an unexpected type
             self._reject(Rejected("decode_error", f"{type(exc).__name__}: {str(exc)[:80]}"))

@@ -232,12 +232,9 @@ def run(cfg: AisBridgeConfig, stop: threading.Event, out: Any = None, err: Any =
         next_status = time.monotonic() + (1.0 if tty else cfg.status_interval_s)
         while not stop.is_set():
             items = queue.get_all(0.1)
-            feed = core.feed
-            publish = pub.publish
-            for line, unix_s, mono_s in items:
-                r = feed(line, unix_s, mono_s)
-                if r is not None:
-                    publish(r)
+            for i in range(0, len(items), 256):
+                for r in core.feed_many(items[i : i + 256]):
+                    pub.publish(r)
             mono = time.monotonic()
             core.expire(mono)
             if (tty or cfg.status_interval_s > 0) and mono >= next_status:

@@ -77,6 +77,7 @@ TIERS: dict[str, str] = {
     "test_track_table": UNIT,
     "test_wire": UNIT,
     "test_ais_e2e": INTEGRATION,
+    "test_ais_sources": INTEGRATION,
     "test_bound_ports": INTEGRATION,
     "test_recording": INTEGRATION,
     "test_demo": INTEGRATION,

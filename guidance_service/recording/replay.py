@@ -11,9 +11,13 @@ plan_next`, with:
 * ``t_s`` = the ``Plan`` timestamp (the daemon stamps its telemetry with the step's time);
 * the obstacles of a :class:`~guidance_service.tracks.table.TrackTable` fed with the recorded
   ``Track`` messages logged before the ``Plan``, predicted to ``t_s`` through the configured origin;
-* ``sigma`` = the ``Plan``'s segment index (the daemon plans as the vessel enters the last planned
-  segment, within one control period of it; the planners look ahead from the end of the path), and
-  the own ship of the latest ``VesselState`` (used by the first leg only: its heading).
+* ``sigma``: for a regular decision the ``Plan``'s segment index (the daemon plans as the vessel
+  enters the last planned segment, within one control period of it; the planners look ahead
+  from the end of the path); for a replan, which happens anywhere in a segment, the latest
+  ``VesselState``'s ``segment_index + path_parameter`` advanced at its rate to ``t_s`` and kept
+  within the Plan's segment (as good as the state rate: at a high SIL speedup the wall-clock
+  telemetry rate leaves seconds of simulated time between states);
+* the own ship of the latest ``VesselState`` (used by the first leg only: its heading).
 
 A decision is reproduced when the replayed waypoint is within ``tolerance_m`` of the recorded
 one; after a difference the recorded waypoint is adopted (the segment rebuilt with
@@ -142,6 +146,7 @@ def replay_messages(
     res = ReplayResult(tolerance_m=tolerance_m)
     g: Any = None
     own: Any = None
+    state_sigma: tuple[float, float, float] | None = None  # (t, sigma, rate)
     latest_t = -math.inf
     for topic, msg in messages:
         kind = type(msg).__name__
@@ -153,6 +158,11 @@ def replay_messages(
             latest_t = max(latest_t, msg.timestamp_s)
             h = math.radians(msg.heading_deg)
             own = OwnShip(msg.north_m, msg.east_m, h, 0.0, 0.0)
+            state_sigma = (
+                msg.timestamp_s,
+                msg.segment_index + msg.path_parameter,
+                msg.path_parameter_rate_per_s,
+            )
             continue
         if not isinstance(msg, pb.Plan) or not msg.waypoints:
             continue
@@ -179,6 +189,9 @@ def replay_messages(
             if math.dist(g.target, target) > 1e-9:
                 g = replace(g, target=target, final_planned=False)
             sigma = float(msg.segment_index) if g.path is not None else 0.0
+            if replan and state_sigma is not None:
+                ts, s0, rate = state_sigma
+                sigma = min(max(s0 + rate * max(0.0, t - ts), sigma), sigma + 1.0 - 1e-9)
             g2 = stepwise.plan_next(g, gp, ws, t, own_now, sigma, obstacles)
             got = g2.waypoints[-1] if len(g2.waypoints) > len(g.waypoints) else None
             res.decisions.append(Decision(j, t, wps[j], got, replan))

@@ -156,3 +156,11 @@ def test_the_bridge_replays_a_file_to_zenoh_and_records_it(tmp_path):
         sub.undeclare()
         listener.close()
     del zenoh
+
+
+def test_serial_without_pyserial_is_a_clear_error(monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "serial", None)  # import serial -> ImportError
+    with pytest.raises(ValueError, match="needs pyserial"):
+        Source(parse_source("serial:/dev/ttyUSB0,38400"), LineQueue()).start()

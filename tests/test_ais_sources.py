@@ -4,6 +4,7 @@ serial, file replay) and the bridge run in-process from a file to a Zenoh subscr
 from __future__ import annotations
 
 import io
+import json
 import os
 import socket
 import threading
@@ -146,7 +147,8 @@ def test_the_bridge_replays_a_file_to_zenoh_and_records_it(tmp_path):
         time.sleep(0.5)  # let the bridge's session find the listener before the file is read
         assert run(cfg, threading.Event(), out, err) == 0  # ends with the file
         assert out.getvalue().startswith("ready: file=")
-        assert '"published": 6' in err.getvalue() and '"bad_checksum": 0' in err.getvalue()
+        summary = json.loads(err.getvalue().rsplit("summary ", 1)[1])
+        assert (summary["published"], summary["rejected"]["bad_checksum"]) == (6, 0)
         assert _wait(lambda: len(got) >= 5, 5.0)
         for key, payload in got.items():
             t = decode_track(payload)
@@ -164,3 +166,31 @@ def test_serial_without_pyserial_is_a_clear_error(monkeypatch):
     monkeypatch.setitem(sys.modules, "serial", None)  # import serial -> ImportError
     with pytest.raises(ValueError, match="needs pyserial"):
         Source(parse_source("serial:/dev/ttyUSB0,38400"), LineQueue()).start()
+
+
+class _Tty(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def test_a_terminal_gets_a_redrawn_status_line_and_a_bad_recording_path_exits_1(tmp_path):
+    pytest.importorskip("zenoh")
+    f = tmp_path / "x.nmea"
+    f.write_bytes(A + b"\n" + A[:-1] + b"0\n" + b"\n".join([B] * 20) + b"\n")
+
+    def cfg(**kw):
+        base = {"sources": [f"file:{f}"], "zenoh": {"mode": "peer", "connect": []}}
+        return from_mapping(AisBridgeConfig, base | kw)
+
+    err = _Tty()
+    assert run(cfg(), threading.Event(), io.StringIO(), err) == 0
+    text = err.getvalue()
+    assert text.startswith("\rsentences=")  # drawn over itself with a carriage return
+    summary = json.loads(text.rsplit("summary ", 1)[1])
+    assert (summary["sentences"], summary["published"], summary["rejected"]["bad_checksum"]) == (22, 21, 1)
+    bad = io.StringIO()
+    assert (
+        run(cfg(record_mcap=str(tmp_path / "no" / "dir" / "x.mcap")), threading.Event(), io.StringIO(), bad)
+        == 1
+    )
+    assert "cannot write" in bad.getvalue()

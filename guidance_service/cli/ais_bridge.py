@@ -214,11 +214,12 @@ def run(cfg: AisBridgeConfig, stop: threading.Event, out: Any = None, err: Any =
         if cfg.record_mcap:
             from guidance_service.recording.mcap_writer import McapRecorder, ZenohRecorder
 
-            recorder = ZenohRecorder(
-                session,
-                McapRecorder(cfg.record_mcap, tracks_prefix=cfg.key_prefix),
-                [f"{cfg.key_prefix}/{cfg.source}/*"],
-            )
+            try:
+                mcap = McapRecorder(cfg.record_mcap, tracks_prefix=cfg.key_prefix)
+            except OSError as exc:
+                print(f"{PROG}: error: cannot write {cfg.record_mcap}: {exc}", file=err)
+                return 1
+            recorder = ZenohRecorder(session, mcap, [f"{cfg.key_prefix}/{cfg.source}/*"])
         pub = TrackPublisher(session, cfg.key_prefix)
         for s in sources:
             try:
@@ -229,7 +230,7 @@ def run(cfg: AisBridgeConfig, stop: threading.Event, out: Any = None, err: Any =
         ready = " ".join(f"{s.spec.kind}={s.address}" for s in sources)
         print(f"ready: {ready}", file=out, flush=True)
         tty = hasattr(err, "isatty") and err.isatty()
-        next_status = time.monotonic() + (1.0 if tty else cfg.status_interval_s)
+        next_status = time.monotonic() + (0.0 if tty else cfg.status_interval_s)  # a terminal: at once
         while not stop.is_set():
             items = queue.get_all(0.1)
             for i in range(0, len(items), 256):

@@ -317,6 +317,12 @@ def test_every_message_reason_has_a_hand_made_example(fields, reason, kw):
     assert out == [] and {k: v for k, v in core.rejected.items() if v} == {reason: 1}
 
 
+def test_static_data_with_a_bad_mmsi_is_counted_not_stored():
+    core = BridgeCore()
+    feed_all(core, nmea({"type": 5, "mmsi": 0, "shipname": "NOBODY"}))
+    assert core.rejected["bad_mmsi"] == 1 and not core.static
+
+
 def test_own_vessel_vdo_is_not_published():
     core = BridgeCore()
     assert feed_all(core, nmea(POS, vdo=True)) == [] and core.rejected["own_vessel"] == 1

@@ -269,8 +269,10 @@ class BridgeCore:
         try:
             mmsi = int(d.msg.mmsi)
             if d.msg_type not in POSITION_TYPES or d.msg_type == 19:
-                if 0 < mmsi <= MAX_MMSI:
-                    self._store(mmsi, static_update(self.static.get(mmsi, StaticData()), d.msg_type, d.msg))
+                if not 0 < mmsi <= MAX_MMSI:
+                    self._reject(Rejected("bad_mmsi", f"mmsi {mmsi} (type {d.msg_type})"))
+                    return None
+                self._store(mmsi, static_update(self.static.get(mmsi, StaticData()), d.msg_type, d.msg))
                 if d.msg_type != 19:
                     return None
             r = position_report(

@@ -123,7 +123,8 @@ def test_nmea_over_udp_reaches_the_daemon_as_tracks_and_the_gcs_as_ais_vessel(tm
         gcs.close()
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["tracks"]["accepted"] == len(vessels), summary["tracks"]
-    assert summary["tracks"]["rejected"] == {} or not any(summary["tracks"]["rejected"].values())
+    assert not any(summary["tracks"]["rejected"].values()), summary["tracks"]
+    assert summary["ais_out"]["sent"] >= len(vessels) and summary["ais_out"]["errors"] == 0
     line = re.search(r"^summary (\{.*\})$", bridge.text(), re.M)
     assert line, bridge.text()
     counts = json.loads(line.group(1))

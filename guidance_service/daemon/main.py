@@ -793,6 +793,8 @@ def run_summary(daemon: Daemon, st: LoopState) -> dict[str, Any]:
             "accepted": daemon.table.accepted,
             "rejected": daemon.table.counts.as_dict(),
         }
+    if daemon.ais_out is not None:
+        out["ais_out"] = {"sent": daemon.ais_out.sent, "errors": daemon.ais_out.errors}
     if times is not None:
         out["loop"] = {
             "steps": times.count,

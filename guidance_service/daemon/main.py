@@ -258,9 +258,9 @@ class Daemon:
         self._config_json = ""
         self._last_plan_key: tuple[int, int] | None = None
         self.ais_out: Any = None
+        """The AIS_VESSEL forwarder (:mod:`guidance_service.mavlink.ais_out`), with a bus only."""
         self.recorder: Any = None
         """The MCAP recording of the bus (:mod:`guidance_service.recording`), when configured."""
-        """The AIS_VESSEL forwarder (:mod:`guidance_service.mavlink.ais_out`), with a bus only."""
 
     @property
     def vessel(self) -> VesselLink:

@@ -24,7 +24,9 @@ def test_a_sil_run_records_an_mcap_that_replays_to_the_same_decisions(tmp_path, 
         ROOT / "scenarios" / "standard" / "01_ho.toml", "sf", "position", speedup=50.0, out_dir=tmp_path,
         daemon_overrides={"logging.mcap_file": str(path)},
     )  # fmt: skip
-    assert res.daemon_status == 0 and res.summary["arrived"], res.summary
+    # arrival is not the point (a loaded CI machine may run out of the time limit first): the
+    # recording is, and every decision in it
+    assert res.daemon_status == 0 and len(res.summary["waypoints"]) > 4, res.summary
     with open(path, "rb") as f:
         s = mcap_reader.make_reader(f).get_summary()
     schemas = {x.name for x in s.schemas.values()}

@@ -37,6 +37,8 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "seaguide"))
 UNIT, INTEGRATION, SIL = "unit", "integration", "sil"
 #: test module -> tier (every tests/test_*.py is in exactly one)
 TIERS: dict[str, str] = {
+    "test_ais_bridge": UNIT,
+    "test_ais_out": UNIT,
     "test_allocation": UNIT,
     "test_architecture": UNIT,
     "test_backstepping": UNIT,
@@ -75,14 +77,18 @@ TIERS: dict[str, str] = {
     "test_tiers": UNIT,
     "test_track_table": UNIT,
     "test_wire": UNIT,
+    "test_ais_e2e": INTEGRATION,
+    "test_ais_sources": INTEGRATION,
     "test_bound_ports": INTEGRATION,
     "test_bus_tls": INTEGRATION,
+    "test_recording": INTEGRATION,
     "test_demo": INTEGRATION,
     "test_follow": INTEGRATION,
     "test_sil_params": INTEGRATION,
     "test_telemetry_zenoh": INTEGRATION,
     "test_traffic_zenoh": INTEGRATION,
     "test_campaign": SIL,
+    "test_recording_sil": SIL,
     "test_dashboard_browser": SIL,
     "test_scenario_suite": SIL,
     "test_sil_e2e": SIL,

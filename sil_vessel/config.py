@@ -96,6 +96,18 @@ class SimConfig:
     start_north_m: float = field_spec(0.0, lo=-1e6, hi=1e6, unit="m", doc="start position without scenario")
     start_east_m: float = field_spec(0.0, lo=-1e6, hi=1e6, unit="m", doc="start position without scenario")
     start_heading_deg: float = field_spec(0.0, lo=-360.0, hi=360.0, unit="deg", doc="clockwise from north")
+    lockstep: bool = field_spec(
+        False,
+        doc="lockstep: after each LOCAL_POSITION_NED sample on the lockstep link, wait for its answer "
+        "(SYSTEM_TIME or SET_POSITION_TARGET_LOCAL_NED stamped with the sample's time_boot_ms)",
+    )
+    lockstep_link: int = field_spec(0, lo=0, hi=63, doc="index of the MAVLink endpoint lockstep runs on")
+    trajectory_file: str = field_spec(
+        "", doc="CSV of the true state every 0.1 s of simulated time (exact floats); '' = none"
+    )
+    lockstep_timeout_s: float = field_spec(
+        1.0, lo=0.001, hi=600.0, unit="s (wall)", doc="lockstep: go on without the answer after this long"
+    )
 
     @property
     def speedup_factor(self) -> float:

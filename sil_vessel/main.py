@@ -22,16 +22,18 @@ step), step the core, send what it returns, publish the traffic that is due on Z
 from __future__ import annotations
 
 import argparse
+import contextlib
 import gc
 import logging
 import math
+import select
 import signal
 import sys
 import threading
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TextIO
 
 from guidance_service.cli.common import (
     OneLineArgumentParser,
@@ -43,8 +45,10 @@ from guidance_service.cli.common import (
     load_signing_key,
 )
 from guidance_service.params.schema import ParamError
+from sil_vessel.clock import TRACKS_COUNTER, Lockstep, pose_last
 
 PROG = "sil-vessel"
+log = logging.getLogger(PROG)
 
 #: flag -> config key it overrides
 FLAG_KEYS = {
@@ -53,6 +57,9 @@ FLAG_KEYS = {
     "--scenario": "sim.scenario",
     "--duration": "sim.duration_s",
     "--signing-key-file": "mavlink.signing_key_file",
+    "--lockstep": "sim.lockstep",
+    "--lockstep-timeout": "sim.lockstep_timeout_s",
+    "--trajectory": "sim.trajectory_file",
 }
 
 
@@ -67,6 +74,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scenario", metavar="FILE", help="scenario TOML (start pose and traffic)")
     p.add_argument("--duration", metavar="SECONDS", type=float, help="stop after this simulated time")
     p.add_argument("--signing-key-file", metavar="FILE", help="enable MAVLink 2 signing with this key file")
+    p.add_argument(
+        "--lockstep",
+        action="store_const",
+        const=True,
+        default=None,
+        help="advance past each pose sample only when the controller has answered it (docs/lockstep.md)",
+    )
+    p.add_argument("--lockstep-timeout", metavar="SECONDS", type=float, help="lockstep wall-clock timeout")
+    p.add_argument("--trajectory", metavar="FILE", help="write the true state every 0.1 s (CSV)")
     p.add_argument("--quiet", action="store_true", help="no start/stop lines on stderr")
     return p
 
@@ -88,6 +104,9 @@ class RunStats:
     late_steps: int = 0
     messages_in: int = 0
     messages_out: int = 0
+    lockstep_answered: int = 0
+    lockstep_timeouts: int = 0
+    lockstep_wait_s: float = 0.0
 
     @property
     def realtime_factor(self) -> float:
@@ -114,6 +133,90 @@ def _route(endpoints: Sequence[Any], out: list[tuple[int | None, Any]]) -> int:
     return n
 
 
+def _fds(endpoints: Sequence[Any]) -> list[int]:
+    """The readable file descriptors of the endpoints (for a blocking wait)."""
+    out = []
+    for ep in endpoints:
+        fd = getattr(ep.conn, "fd", None)
+        if isinstance(fd, int) and fd >= 0:
+            out.append(fd)
+    return out
+
+
+def _wait_readable(fds: Sequence[int], timeout_s: float) -> None:
+    if timeout_s <= 0.0:
+        return
+    if not fds:
+        time.sleep(timeout_s)
+        return
+    try:
+        select.select(fds, [], [], timeout_s)
+    except (OSError, ValueError):
+        time.sleep(timeout_s)
+
+
+def _await_answer(
+    lockstep: Lockstep,
+    endpoints: Sequence[Any],
+    received: list[Any],
+    stop: threading.Event,
+) -> None:
+    """Poll every endpoint into ``received`` until the lockstep link answers the pending sample,
+    the wall-clock timeout passes (counted) or ``stop`` is set."""
+    monotonic = time.monotonic
+    t0 = monotonic()
+    deadline = t0 + lockstep.timeout_s
+    fds = _fds(endpoints)
+    seen = 0
+    while True:
+        for ep in endpoints:
+            ep.poll(received)
+        for i in range(seen, len(received)):
+            r = received[i]
+            if lockstep.offer(r.link, r.msg):
+                lockstep.waited(monotonic() - t0, timed_out=False)
+                return
+        seen = len(received)
+        now = monotonic()
+        if now >= deadline or stop.is_set():
+            pending = lockstep.pending
+            lockstep.waited(now - t0, timed_out=not stop.is_set())
+            if not stop.is_set() and (lockstep.timeouts in (1, 10, 100) or lockstep.timeouts % 1000 == 0):
+                log.warning(
+                    "lockstep: no answer to t = %s ms within %.3f s wall (%d timeouts so far)",
+                    pending,
+                    lockstep.timeout_s,
+                    lockstep.timeouts,
+                )
+            return
+        _wait_readable(fds, min(deadline - now, 0.05))
+
+
+def _await_start(
+    lockstep: Lockstep, endpoints: Sequence[Any], traffic: Any, received: list[Any], stop: threading.Event
+) -> None:
+    """Lockstep: before step 0, wait (no timeout) until the lockstep link has a peer, then (with
+    traffic) until the track publisher has a matching subscriber, at most ``timeout_s``."""
+    ep = endpoints[lockstep.link]
+    fds = _fds(endpoints)
+    while not stop.is_set() and not ep.has_peer:
+        for e in endpoints:
+            e.poll(received)
+        if not ep.has_peer:
+            _wait_readable(fds, 0.05)
+    if traffic is None or stop.is_set():
+        return
+    from guidance_service.bus.keys import track_key
+
+    probe = traffic.session.declare_publisher(track_key(traffic.source, "lockstep", traffic.key_prefix))
+    try:
+        deadline = time.monotonic() + max(lockstep.timeout_s, 5.0)
+        while not stop.is_set() and time.monotonic() < deadline and not probe.matching_status.matching:
+            time.sleep(0.005)
+    finally:
+        probe.undeclare()
+
+
 def run_loop(
     core: Any,
     endpoints: Sequence[Any],
@@ -121,8 +224,16 @@ def run_loop(
     traffic: Any = None,
     duration_steps: int = 0,
     stop: threading.Event | None = None,
+    lockstep: Lockstep | None = None,
+    trajectory: TextIO | None = None,
 ) -> RunStats:
-    """Run the I/O loop until ``stop`` is set or ``duration_steps`` steps (0 = forever)."""
+    """Run the I/O loop until ``stop`` is set or ``duration_steps`` steps (0 = forever).
+
+    With ``lockstep`` the step after a lockstep sample waits for its answer (:class:`Lockstep`);
+    each step's traffic is published before its telemetry is sent, the pose messages last
+    (:func:`~sil_vessel.clock.pose_last`), a sample preceded by the :data:`TRACKS_COUNTER`
+    NAMED_VALUE_INT (traffic reports published so far). ``trajectory`` receives
+    :data:`TRAJECTORY_HEADER` rows every 0.1 s of simulated time (``repr`` floats: exact)."""
     from guidance_service.mavlink.endpoint import Received
     from guidance_service.world import OwnShip
 
@@ -135,12 +246,20 @@ def run_loop(
     gc.collect()
     gc.freeze()  # startup objects (numpy, scipy, pymavlink) never need scanning again: shorter GC pauses
     t0 = monotonic()
+    if lockstep is not None:
+        _await_start(lockstep, endpoints, traffic, received, stop)
+    every = max(1, core.rate_hz // TRAJECTORY_HZ)
+    if trajectory is not None:
+        trajectory.write(TRAJECTORY_HEADER + "\n")
+        _trajectory_row(trajectory, core)
     pacer.start()
     while not stop.is_set() and (duration_steps <= 0 or core.step_index < duration_steps):
         pacer.wait_for(core.step_index)
-        received.clear()
-        for ep in endpoints:
-            ep.poll(received)
+        if lockstep is not None and lockstep.pending is not None:
+            _await_answer(lockstep, endpoints, received, stop)
+        else:
+            for ep in endpoints:
+                ep.poll(received)
         if received:
             wall = monotonic()
             stats.messages_in += len(received)
@@ -155,11 +274,12 @@ def run_loop(
                 bad += c.bad_data
                 unk += c.unknown
             core.note_link_rejections(sig, bad, unk)
+            received.clear()
         if core.mission.upload is not None:
             stats.messages_out += _route(endpoints, core.mission.tick(monotonic()))
         out = core.step([ep.has_peer for ep in endpoints])
-        if out:
-            stats.messages_out += _route(endpoints, out)
+        if trajectory is not None and core.step_index % every == 0:
+            _trajectory_row(trajectory, core)
         if traffic is not None:
             own = None
             if publish_own:
@@ -169,6 +289,15 @@ def run_loop(
                 vn, ve = body_to_ned(s.surge_mps, s.sway_mps, s.heading_rad)
                 own = OwnShip(s.north_m, s.east_m, s.heading_rad, vn, ve)
             traffic.publish_due(core.sim_time_s, origin, own, own_yaw_rate_rps=core.state.yaw_rate_rps)
+        if out:
+            if lockstep is not None:
+                out = pose_last(out)
+                if lockstep.sent(out):
+                    n = traffic.published if traffic is not None else 0
+                    counter = named_value_int(core.time_boot_ms, TRACKS_COUNTER, n)
+                    k = next(i for i, (d, m) in enumerate(out) if d == lockstep.link and _is_pose(m))
+                    out.insert(k, (lockstep.link, counter))
+            stats.messages_out += _route(endpoints, out)
     # the link counters of the last polls (even when nothing was accepted)
     core.note_link_rejections(
         sum(ep.counters.signature for ep in endpoints),
@@ -181,7 +310,35 @@ def run_loop(
     stats.max_lag_steps = pacer.max_lag_steps
     stats.max_lag_s = pacer.max_lag_s
     stats.late_steps = pacer.late_steps
+    if lockstep is not None:
+        stats.lockstep_answered = lockstep.answered
+        stats.lockstep_timeouts = lockstep.timeouts
+        stats.lockstep_wait_s = lockstep.total_wait_s
     return stats
+
+
+#: rows per simulated second of ``--trajectory``
+TRAJECTORY_HZ = 10
+TRAJECTORY_HEADER = "t_s,north_m,east_m,heading_rad,surge_mps,sway_mps,yaw_rate_rps"
+
+
+def _trajectory_row(f: TextIO, core: Any) -> None:
+    s = core.state
+    f.write(
+        f"{core.sim_time_s!r},{s.north_m!r},{s.east_m!r},{s.heading_rad!r},"
+        f"{s.surge_mps!r},{s.sway_mps!r},{s.yaw_rate_rps!r}\n"
+    )
+
+
+def _is_pose(msg: Any) -> bool:
+    return msg.get_type() in ("ATTITUDE", "GLOBAL_POSITION_INT", "LOCAL_POSITION_NED")
+
+
+def named_value_int(time_boot_ms: int, name: str, value: int) -> Any:
+    """NAMED_VALUE_INT ``name`` = ``value`` (clamped to int32)."""
+    from guidance_service.mavlink.dialect import mavlink
+
+    return mavlink.MAVLink_named_value_int_message(time_boot_ms, name.encode(), min(int(value), 2**31 - 1))
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -231,6 +388,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         core = SilCore(cfg, scenario, n_links=len(endpoints))
         pacer = Pacer(core.dt_s, cfg.sim.speedup_factor)
         duration_steps = round(cfg.sim.duration_s * cfg.sim.plant_rate_hz)
+        lockstep = None
+        if cfg.sim.lockstep:
+            if cfg.sim.lockstep_link >= len(endpoints):
+                n = len(endpoints)
+                return fail(PROG, f"sim.lockstep_link: no endpoint {cfg.sim.lockstep_link} ({n} given)")
+            lockstep = Lockstep(cfg.sim.lockstep_link, cfg.sim.lockstep_timeout_s)
 
         def _stop(signum: int, frame: Any) -> None:
             stop.set()
@@ -245,20 +408,34 @@ def main(argv: Sequence[str] | None = None) -> int:
             )
             print(
                 f"{PROG}: ready: sysid {m.system_id}, mavlink {links}; speedup {cfg.sim.speedup}; "
-                f"plant {cfg.sim.plant_rate_hz} Hz; signing {'on' if key else 'off'}; "
+                f"plant {cfg.sim.plant_rate_hz} Hz; lockstep {'on' if lockstep else 'off'}; "
+                f"signing {'on' if key else 'off'}; "
                 f"scenario {scenario.name if scenario else 'none'}; "
                 f"zenoh {'on' if session is not None else 'off'}",
                 file=sys.stderr,
                 flush=True,
             )
-        stats = run_loop(core, endpoints, pacer, traffic, duration_steps, stop)
+        with contextlib.ExitStack() as files:
+            traj = None
+            if cfg.sim.trajectory_file:
+                try:
+                    traj = files.enter_context(open(cfg.sim.trajectory_file, "w", encoding="utf-8"))
+                except OSError as exc:
+                    return fail(PROG, f"sim.trajectory_file: {exc}", 1)
+            stats = run_loop(core, endpoints, pacer, traffic, duration_steps, stop, lockstep, traj)
         if not args.quiet:
             c = core.counts()
             print(
                 f"{PROG}: stopped at t = {stats.sim_time_s:.2f} s sim after {stats.wall_time_s:.2f} s wall "
                 f"({stats.realtime_factor:.1f}x), max lag {stats.max_lag_steps:.2f} steps, "
                 f"{stats.late_steps} late steps, in {stats.messages_in}, out {stats.messages_out}, "
-                f"rejected {c}",
+                f"rejected {c}"
+                + (
+                    f"; lockstep answered {stats.lockstep_answered}, timeouts {stats.lockstep_timeouts}, "
+                    f"waited {stats.lockstep_wait_s:.2f} s"
+                    if lockstep is not None
+                    else ""
+                ),
                 file=sys.stderr,
                 flush=True,
             )

@@ -44,6 +44,8 @@ class IngestQueue:
         self.dropped_overflow = 0
         self.dropped_too_large = 0
         self.drained = 0
+        #: samples pushed per track source (the key's second-to-last chunk)
+        self.pushed_by_source: dict[str, int] = {}
         #: receive time of the newest pushed sample (None before the first)
         self.last_received_s: float | None = None
         self._forwarded_overflow = 0
@@ -57,6 +59,10 @@ class IngestQueue:
         with self._lock:
             self.pushed += 1
             self.last_received_s = received_s
+            parts = key.rsplit("/", 2)
+            if len(parts) == 3:
+                src = parts[1]
+                self.pushed_by_source[src] = self.pushed_by_source.get(src, 0) + 1
             if len(payload) > MAX_PAYLOAD_BYTES:
                 self.dropped_too_large += 1
                 return

@@ -322,6 +322,23 @@ class ClockConfig:
         doc="clock of track timestamps and published telemetry: simulation = the daemon clock (a SIL's "
         "simulated seconds); unix_utc = UNIX time (real AIS, real vessels)",
     )
+    lockstep: bool = field_spec(
+        False,
+        doc="lockstep with a simulator (sil-vessel --lockstep): vessel time is the only clock; every "
+        "pose sample is answered (docs/lockstep.md)",
+    )
+    lockstep_track_source: str = field_spec(
+        "sil", doc="lockstep: the track source whose reports the vessel counts (LS_TRACKS)"
+    )
+    lockstep_tracks_timeout_s: float = field_spec(
+        1.0, lo=0.001, hi=60.0, unit="s (wall)", doc="lockstep: longest wait for the counted track reports"
+    )
+
+    def validate(self) -> None:
+        try:
+            check_chunk(self.lockstep_track_source, "lockstep_track_source")
+        except ValueError as exc:
+            raise ParamError("lockstep_track_source", str(exc)) from None
 
 
 @dataclass(frozen=True, slots=True)

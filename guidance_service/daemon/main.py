@@ -28,6 +28,7 @@ its main loop is described in ``docs/daemon.md``.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import gc
 import json
 import math
@@ -60,6 +61,7 @@ if TYPE_CHECKING:
     from guidance_service.bus.publishers import TelemetryPublisher
     from guidance_service.bus.subscribers import TrackSubscriber
     from guidance_service.daemon.config import DaemonConfig
+    from guidance_service.daemon.lockstep import LockstepStats
     from guidance_service.daemon.loop_state import Event, LoopParams, LoopState, StepOutput
     from guidance_service.mavlink.vessel_link import VesselLink
     from guidance_service.tracks.table import TrackTable
@@ -256,6 +258,11 @@ class Daemon:
         self._phase = "idle"
         self._config_json = ""
         self._last_plan_key: tuple[int, int] | None = None
+        self.lockstep: LockstepStats | None = None
+        if cfg.clock.lockstep:
+            from guidance_service.daemon.lockstep import LockstepStats
+
+            self.lockstep = LockstepStats()
 
     @property
     def vessel(self) -> VesselLink:
@@ -431,6 +438,10 @@ class Daemon:
 
     def _iterate(self, cycle: _Cycle) -> bool:
         """One iteration of the main loop (module docstring); True: exit, the mission is complete."""
+        if self.lockstep is not None:
+            from guidance_service.daemon import lockstep
+
+            return lockstep.iterate(self, cycle, self.lockstep)
         link = self.vessel
         wall = time.monotonic()
         self._read_link(wall)
@@ -454,6 +465,10 @@ class Daemon:
         link = self.vessel
         notes = link.poll(wall)
         notes += link.tick(wall)
+        self._log_notes(notes)
+
+    def _log_notes(self, notes: Sequence[Any]) -> None:
+        """Log the link's notes (a reboot clears the tracks, a lost link restarts the cycle count)."""
         for n in notes:
             self.log.emit(n.name, **n.fields)
             if n.name == "vessel_reboot" and self.table is not None:
@@ -778,6 +793,8 @@ def run_summary(daemon: Daemon, st: LoopState) -> dict[str, Any]:
             "accepted": daemon.table.accepted,
             "rejected": daemon.table.counts.as_dict(),
         }
+    if daemon.lockstep is not None:
+        out["lockstep"] = dataclasses.asdict(daemon.lockstep)
     if times is not None:
         out["loop"] = {
             "steps": times.count,

@@ -5,10 +5,15 @@ between samples at the observed rate of vessel time to wall time (1 for a real v
 speedup for a simulated one): ``t = t_k + (w - w_k) * rate``. With ``"wall"`` the monotonic wall
 clock is used and samples are stamped when received. A jump back of more than
 ``reboot_jump_s`` is a vessel reboot.
+
+With ``lockstep`` (a simulator that waits for the daemon, ``docs/lockstep.md``) vessel time is
+the only clock: :meth:`VesselClock.wall` replaces the wall clock by the latest vessel time
+(``-inf`` before the first sample), ``now`` is that time, not extrapolated, and ``rate = 1``.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 REBOOT_JUMP_S = 1.0
@@ -31,10 +36,19 @@ class VesselClock:
     last_vessel_s: float | None = None
     last_wall_s: float = 0.0
     anchor: tuple[float, float] | None = None
+    lockstep: bool = False
+
+    def wall(self, wall_s: float) -> float:
+        """The wall time to run on: ``wall_s``, or in lockstep the latest vessel time."""
+        if not self.lockstep:
+            return wall_s
+        return -math.inf if self.last_vessel_s is None else self.last_vessel_s
 
     def observe(self, vessel_t_s: float, wall_s: float) -> bool:
         reset = self.last_vessel_s is not None and vessel_t_s < self.last_vessel_s - self.reboot_jump_s
-        if reset or self.anchor is None:
+        if self.lockstep:
+            pass
+        elif reset or self.anchor is None:
             self.anchor = (vessel_t_s, wall_s)
         else:
             v0, w0 = self.anchor
@@ -63,6 +77,8 @@ class VesselClock:
         both modes (simulated track timestamps are on it)."""
         if self.last_vessel_s is None:
             return 0.0
+        if self.lockstep:
+            return self.last_vessel_s
         return self.last_vessel_s + max(0.0, wall_s - self.last_wall_s) * self.rate
 
     def age(self, wall_then_s: float, wall_now_s: float) -> float:

@@ -93,7 +93,7 @@ def origin_requests(target: Target2) -> list[Any]:
 def position_target(target: Target2, sp: PositionSetpoint, now_s: float) -> Any:
     """SET_POSITION_TARGET_LOCAL_NED of a position setpoint, stamped ``now_s`` (ms, wrapped to 32 bits)."""
     return mavlink.MAVLink_set_position_target_local_ned_message(
-        int(now_s * 1000.0) & 0xFFFFFFFF, *target, MAV_FRAME_LOCAL_NED, POSITION_TYPE_MASK,
+        round(now_s * 1000.0) & 0xFFFFFFFF, *target, MAV_FRAME_LOCAL_NED, POSITION_TYPE_MASK,
         sp.north_m, sp.east_m, 0.0, sp.velocity_north_mps, sp.velocity_east_mps, 0.0,
         0.0, 0.0, 0.0, sp.heading_rad, sp.yaw_rate_rps,
     )  # fmt: skip

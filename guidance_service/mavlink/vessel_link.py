@@ -56,6 +56,13 @@ MAV_RESULT_ACCEPTED = 0
 STREAM_REQUESTS_PER_EPOCH = 5
 FLIGHT_PLAN_TEXT = "flight plan received"
 DISCOVERY_PERIOD_S = 0.05
+#: NAMED_VALUE_INT of a lockstep simulator: its traffic reports published so far
+LOCKSTEP_TRACKS = "LS_TRACKS"
+
+
+def _name(raw: Any) -> str:
+    b = raw.encode("latin-1") if isinstance(raw, str) else bytes(raw)
+    return b.split(b"\0", 1)[0].decode("ascii", "replace")
 
 
 @dataclass(slots=True)
@@ -78,7 +85,7 @@ class VesselLink:
         m = cfg.mavlink
         self.cfg = cfg
         self.target = (m.target_system, m.target_component)
-        self.clock = VesselClock(cfg.clock.source, cfg.clock.max_rate)
+        self.clock = VesselClock(cfg.clock.source, cfg.clock.max_rate, lockstep=cfg.clock.lockstep)
         self.poses = PoseTracker(m.position_source)
         key = read_signing_key(m.signing_key_file) if m.signing_key_file else None
         allow = frozenset(message_id(n) for n in m.signing_allow_unsigned)
@@ -132,6 +139,10 @@ class VesselLink:
         self.statustexts: list[str] = []
         self._unix_time = unix_time
         self._received: list[Any] = []
+        #: lockstep: the vessel's count of traffic reports published (NAMED_VALUE_INT LS_TRACKS)
+        self.lockstep_tracks = 0
+        #: the last message sent (lockstep: is the setpoint the answer?)
+        self.last_sent: Any = None
 
     # ---- properties -------------------------------------------------------------------
     @property
@@ -193,6 +204,7 @@ class VesselLink:
     def send(self, msg: Any) -> None:
         self.endpoint.send(msg)
         self.frames_out += 1
+        self.last_sent = msg
         if self.tlog is not None:
             self.tlog.write(msg.get_msgbuf())
 
@@ -222,7 +234,7 @@ class VesselLink:
             if (msg.get_srcSystem(), msg.get_srcComponent()) != self.target:
                 self.foreign += 1
                 continue
-            self._handle(msg, wall_s, notes)
+            self._handle(msg, self.clock.wall(wall_s), notes)  # in lockstep: this message's vessel time
         if self.last_rx_wall is not None:
             age = self.clock.age(self.last_rx_wall, wall_s)
             if self.link_up and age > self.link_lost_s:
@@ -311,6 +323,8 @@ class VesselLink:
             notes.append(LinkNote("vessel_text", {"severity": int(msg.severity), "text": s}))
             if self.use_vessel_mission and FLIGHT_PLAN_TEXT in s.lower():
                 self._download_wanted = True
+        elif t == "NAMED_VALUE_INT" and _name(msg.name) == LOCKSTEP_TRACKS:
+            self.lockstep_tracks = int(msg.value)
         elif t == "COMMAND_ACK":
             self.acks[int(msg.command)] = int(msg.result)
             if int(msg.result) != MAV_RESULT_ACCEPTED:

@@ -235,6 +235,7 @@ def run_sil_scenario(
     during: Callable[[dict[str, Any]], None] | None = None,
     router: str | None = None,
     sil_extra_args: Sequence[str] = (),
+    lockstep: bool = False,
 ) -> SilRun:
     """Run one scenario through ``sil-vessel`` + ``guidance-service`` (module docstring).
 
@@ -245,6 +246,8 @@ def run_sil_scenario(
     ``progress`` receives one line about every ``progress_interval_s`` of simulated time.
     ``during(ctx)``, if given, is called once after the vessel starts (``ctx`` holds the
     processes, the recorder and the ports) - the tests use it to kill or restart things.
+    ``lockstep`` runs the pair in lockstep (``docs/lockstep.md``): the same inputs give the same
+    trajectory at any host load; ``speedup`` may then be ``inf`` (as fast as the pair can go).
     """
     from guidance_service import planners
     from guidance_service.daemon.config import to_toml
@@ -261,11 +264,15 @@ def run_sil_scenario(
     with contextlib.suppress(FileNotFoundError):
         summary_file.unlink()
 
+    d_over = dict(daemon_overrides or {})
+    if lockstep:
+        d_over["clock.lockstep"] = True
+
     def config_text(zenoh_listen: str) -> tuple[Any, str]:
         c = daemon_config(
             scenario, method, mode,
             mavlink_url=f"udpout:127.0.0.1:{p_daemon}", zenoh_listen=zenoh_listen,
-            summary_file=summary_file, router=router, overrides=daemon_overrides,
+            summary_file=summary_file, router=router, overrides=d_over,
         )  # fmt: skip
         return c, to_toml(c)
 
@@ -277,7 +284,7 @@ def run_sil_scenario(
     sil_cfg = out / f"{tag}.sil.toml"
     if sil_config:
         sil_cfg.write_text(sil_config, encoding="utf-8")
-    limit = time_limit_s if time_limit_s is not None else (scenario.duration_s * 1.5 + 30.0) / speedup + 20.0
+    limit = time_limit_s if time_limit_s is not None else default_time_limit_s(scenario, speedup)
     t0 = time.monotonic()
     daemon = Proc(
         "guidance-service",
@@ -303,10 +310,13 @@ def run_sil_scenario(
         sil_args = [
             *executable("sil-vessel"),
             "--mavlink", f"udpin:127.0.0.1:{p_daemon}", "--mavlink", f"udpin:127.0.0.1:{p_monitor}",
-            "--scenario", str(scenario_path), "--speedup", f"{speedup:g}",
+            "--scenario", str(scenario_path), "--speedup", speedup_arg(speedup),
             "--zenoh-connect", router or f"tcp/127.0.0.1:{p_zenoh}",
             "--duration", f"{scenario.duration_s * 1.5 + 30.0:g}", *sil_extra_args,
         ]  # fmt: skip
+        traj_file = out / f"{tag}.trajectory.csv"
+        if lockstep:
+            sil_args += ["--lockstep", "--trajectory", str(traj_file)]
         if sil_config:
             sil_args += ["--config", str(sil_cfg)]
         sil = Proc("sil-vessel", sil_args, out / f"{tag}.sil.log")
@@ -352,6 +362,11 @@ def run_sil_scenario(
     except (OSError, ValueError) as exc:
         error = error or f"no run summary: {exc}"
     samples = recorder.samples() if recorder is not None else []
+    if lockstep:  # the vessel's own record: exact and on a fixed time grid
+        try:
+            samples = read_trajectory(out / f"{tag}.trajectory.csv")
+        except (OSError, ValueError) as exc:
+            error = error or f"no trajectory: {exc}"
     run = None
     try:
         run = scenario_run_from_samples(scenario, method, samples, summary, cfg.control.arrival_radius_m)
@@ -360,6 +375,34 @@ def run_sil_scenario(
     beats = list(recorder.heartbeats) if recorder is not None else []
     return SilRun(scenario, method, mode, speedup, run, summary, d_status, s_status, time.monotonic() - t0,
                   out, samples, error, beats, daemon.rss_mb)  # fmt: skip
+
+
+def read_trajectory(path: str | Path) -> list[Sample]:
+    """The samples of a ``sil-vessel --trajectory`` CSV."""
+    from guidance_service.models.cse1 import VesselState
+
+    lines = Path(path).read_text(encoding="utf-8").splitlines()
+    out = []
+    for line in lines[1:]:
+        t, n, e, psi, u, v, r = (float(x) for x in line.split(","))
+        out.append(Sample(t, VesselState(n, e, psi, u, v, r)))
+    return out
+
+
+#: the slowest real-time factor a lockstep pair at ``--speedup max`` is given before the time limit
+MIN_MAX_SPEED_FACTOR = 5.0
+
+
+def speedup_arg(speedup: float) -> str:
+    """``--speedup`` of a float (``inf`` -> ``max``)."""
+    return "max" if math.isinf(speedup) else f"{speedup:g}"
+
+
+def default_time_limit_s(scenario: Scenario, speedup: float) -> float:
+    """Wall seconds allowed for a run: its simulated limit at ``speedup`` (at ``inf``: at
+    :data:`MIN_MAX_SPEED_FACTOR`) plus 20 s of start-up."""
+    factor = MIN_MAX_SPEED_FACTOR if math.isinf(speedup) else speedup
+    return (scenario.duration_s * 1.5 + 30.0) / factor + 20.0
 
 
 def _progress_line(scenario: Scenario, s: Sample) -> str:

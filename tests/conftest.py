@@ -56,6 +56,7 @@ TIERS: dict[str, str] = {
     "test_frames": UNIT,
     "test_golden_planners": UNIT,
     "test_links_mavlink": UNIT,
+    "test_lockstep": UNIT,
     "test_navigation_function": UNIT,
     "test_nf_kernels": UNIT,
     "test_obstacle_arrays": UNIT,

@@ -6,19 +6,11 @@ vessel with a thesis scenario whose traffic it publishes on Zenoh, a ground-stat
 the vessel's second MAVLink port. Outcomes are judged from the recorded trajectory (simulated
 time from ``time_boot_ms``), as the in-process runner judges them.
 
-Speed: the scenario runs use ``SEAGUIDE_SIL_SPEEDUP`` (default 20x); the daemon runs on the
-vessel's clock, so control, staleness and prediction are the same as in real time. On a loaded
-2-core machine a process can be descheduled for ~0.1 s of wall time, which at 20x is 2 s of
-simulated time: the *scenario* runs therefore use 3 s setpoint / telemetry timeouts on both sides
-(instead of 1 s), so that scheduling noise is not mistaken for a lost link; the failsafe tests
-use the default 1 s at a low speedup.
-
-The processes' relative timing differs from run to run, and the grid planners' choices can
-depend on it; a scenario run that fails is therefore run once more. If it fails again it is
-re-run in-process (``guidance_service.sim.scenario_run``), as it is and with the obstacles where
-they were when the SIL vessel started moving (the daemon engages a few tenths of a second after
-the vessel's clock starts): when the planner fails the scenario there too, the test is an
-expected failure naming the planner's problem (the daemon is not at fault); otherwise it fails.
+Speed: the scenario runs are in lockstep at ``--speedup max`` (``docs/lockstep.md``): the vessel
+advances past each pose sample only once the daemon has answered it, so a run is a function of
+its inputs alone, bit for bit, whatever the host's load, and is judged once (no retry). The
+failsafe tests run free at a low speedup (``SEAGUIDE_SIL_SPEEDUP``, default 20x, for the others):
+a host stall is then simulated time, so they use the default 1 s timeouts at a low speedup.
 The scenario runs report every obstacle at t = 0 (``[traffic] stagger = false``) and settle
 0.3 s (``mission.settle_s``) before planning, so the first leg sees them all, as in-process.
 """
@@ -29,7 +21,6 @@ import math
 import os
 import sys
 import time
-import warnings
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -48,6 +39,8 @@ SPEEDUP = float(os.environ.get("SEAGUIDE_SIL_SPEEDUP", "20"))
 RELAXED_SIL = "[autopilot]\nsetpoint_timeout_s = 3.0\n[traffic]\nstagger = false\n"
 RELAXED_DAEMON = {"timeouts.telemetry_s": 3.0, "mission.settle_s": 0.3}
 THRUST_SCENARIOS = ("02_head_on", "03_crossing", "07_complex")
+LOCKSTEP_SIL = "[traffic]\nstagger = false\n"
+LOCKSTEP_DAEMON = {"mission.settle_s": 0.3}
 
 
 def _by_name(name: str) -> Path:
@@ -99,23 +92,16 @@ MATRIX = [(p.stem, m, "position") for p in THESIS for m in ("nf", "sf")] + [
 @pytest.mark.timeout(180)
 @pytest.mark.parametrize(("name", "method", "mode"), MATRIX, ids=["-".join(x) for x in MATRIX])
 def test_thesis_scenario_reaches_the_target_without_collision(tmp_path, name, method, mode):
-    def once(k: int) -> SilRun:
-        return run_sil_scenario(
-            _by_name(name),
-            method,
-            mode,
-            speedup=SPEEDUP,
-            out_dir=tmp_path / f"run{k}",
-            daemon_overrides=RELAXED_DAEMON,
-            sil_config=RELAXED_SIL,
-        )
-
-    res = once(0)
-    if res.run is None or not res.run.reached or res.run.collision:
-        # Two processes on a loaded 2-core machine at 20x: a host stall of 0.1 s is 2 s of
-        # simulated time. One more try before judging; a second failure is a failure.
-        warnings.warn(f"{name}/{method}/{mode}: first SIL run failed ({res.error}); retrying", stacklevel=1)
-        res = once(1)
+    res = run_sil_scenario(
+        _by_name(name),
+        method,
+        mode,
+        speedup=math.inf,
+        out_dir=tmp_path,
+        daemon_overrides=LOCKSTEP_DAEMON,
+        sil_config=LOCKSTEP_SIL,
+        lockstep=True,
+    )
     assert res.daemon_status == 0, f"daemon exit {res.daemon_status}: {res.error}\n{_logs(res)}"
     assert_reached_safely(res)
     # the daemon saw the traffic over Zenoh and planned with it

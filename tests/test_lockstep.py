@@ -1,0 +1,148 @@
+"""Lockstep between ``sil-vessel`` and ``guidance-service`` (``docs/lockstep.md``).
+
+The bookkeeping (:class:`sil_vessel.clock.Lockstep`, the telemetry order, the daemon clock in
+lockstep) as pure units; then end to end over loopback: two lockstep runs of a thesis scenario
+with traffic, the second with a CPU-burning child process beside it (bounded by a timeout,
+stopped by the test), give byte-identical trajectory CSVs.
+"""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from guidance_service.daemon.lockstep import answer_message, is_answer
+from guidance_service.mavlink.clock import VesselClock
+from guidance_service.mavlink.dialect import mavlink
+from sil_vessel.clock import Lockstep, answer_stamp, pose_last
+
+# --------------------------------------------------------------------------- units
+
+
+def _local(ms: int):
+    return mavlink.MAVLink_local_position_ned_message(ms, 1.0, 2.0, 0.0, 0.1, 0.2, 0.0)
+
+
+def _attitude(ms: int):
+    return mavlink.MAVLink_attitude_message(ms, 0.0, 0.0, 0.5, 0.0, 0.0, 0.1)
+
+
+def _heartbeat():
+    return mavlink.MAVLink_heartbeat_message(10, 3, 0, 0, 4, 3)
+
+
+def test_pose_messages_go_last_in_their_order_and_the_rest_keeps_its_order():
+    hb, att, loc = _heartbeat(), _attitude(100), _local(100)
+    sys_status = mavlink.MAVLink_sys_status_message(0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)
+    out = [(0, loc), (0, hb), (1, att), (0, att), (1, sys_status), (1, loc)]
+    got = [(d, m.get_type()) for d, m in pose_last(out)]
+    assert got == [
+        (0, "HEARTBEAT"),
+        (1, "SYS_STATUS"),
+        (1, "ATTITUDE"),
+        (0, "ATTITUDE"),
+        (0, "LOCAL_POSITION_NED"),
+        (1, "LOCAL_POSITION_NED"),
+    ]
+
+
+def test_a_sample_is_pending_until_its_link_answers_with_its_stamp():
+    ls = Lockstep(link=0, timeout_s=1.0)
+    assert not ls.sent([(1, _local(100)), (0, _attitude(100))])  # another link, not the stream
+    assert ls.pending is None
+    assert ls.sent([(0, _attitude(200)), (0, _local(200))])
+    assert ls.pending == 200
+    assert not ls.offer(1, answer_message(200))  # another link
+    assert not ls.offer(0, _heartbeat())  # no stamp
+    assert not ls.offer(0, answer_message(100))  # late: counted
+    assert ls.stale_answers == 1 and ls.pending == 200
+    assert ls.offer(0, answer_message(200))
+    assert ls.pending is None and ls.answered == 1
+
+
+def test_a_setpoint_stamped_with_the_sample_answers_it():
+    sp = mavlink.MAVLink_set_position_target_local_ned_message(
+        300, 1, 1, 1, 0, 1.0, 2.0, 0.0, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.5, 0.0
+    )
+    assert answer_stamp(sp) == 300
+    assert is_answer(sp, 300) and not is_answer(sp, 400) and not is_answer(None, 300)
+    ls = Lockstep()
+    ls.sent([(0, _local(300))])
+    assert ls.offer(0, sp)
+
+
+def test_a_timeout_is_counted_and_gives_up_the_sample():
+    ls = Lockstep(timeout_s=0.5)
+    ls.sent([(0, _local(100))])
+    ls.waited(0.5, timed_out=True)
+    assert ls.timeouts == 1 and ls.pending is None and ls.max_wait_s == 0.5
+    with pytest.raises(ValueError, match="timeout_s"):
+        Lockstep(timeout_s=0.0)
+
+
+def test_the_lockstep_daemon_clock_is_the_latest_vessel_time_never_extrapolated():
+    c = VesselClock(lockstep=True)
+    assert c.wall(123.0) == -math.inf  # before any sample: only the discovery heartbeats run
+    c.observe(0.1, c.wall(5.0))
+    c.observe(0.2, c.wall(5.5))
+    assert c.wall(99.0) == 0.2
+    assert c.now(c.wall(1e6)) == 0.2
+    assert c.rate == 1.0
+    assert c.age(0.1, 0.2) == pytest.approx(0.1)
+    free = VesselClock()
+    assert free.wall(7.0) == 7.0
+
+
+def test_the_answer_is_system_time_stamped_with_the_sample():
+    m = answer_message(12_345)
+    assert m.get_type() == "SYSTEM_TIME" and m.time_boot_ms == 12_345 and m.time_unix_usec == 0
+
+
+# --------------------------------------------------------------------------- end to end
+
+REPO = Path(__file__).resolve().parents[1]
+SCENARIO = "03_crossing"
+#: long lockstep timeouts: a timeout (counted) is the only way a run could depend on the load
+LONG_TIMEOUTS_SIL = ("--lockstep-timeout", "30")
+LONG_TIMEOUTS_DAEMON = {"clock.lockstep_tracks_timeout_s": 30.0, "mission.settle_s": 0.3}
+
+
+def _run(out_dir):
+    from sil_vessel.harness.run import run_sil_scenario
+
+    res = run_sil_scenario(
+        REPO / "scenarios" / "thesis" / f"{SCENARIO}.toml",
+        "sf",
+        "position",
+        speedup=math.inf,
+        out_dir=out_dir,
+        daemon_overrides=LONG_TIMEOUTS_DAEMON,
+        sil_extra_args=LONG_TIMEOUTS_SIL,
+        lockstep=True,
+    )
+    assert res.run is not None and res.run.reached, res.error
+    lock = res.summary["lockstep"]
+    assert lock["tracks_timeouts"] == 0 and lock["answers"] > 500
+    sil_log = (out_dir / f"{SCENARIO}__sf__position.sil.log").read_text()
+    assert "timeouts 0," in sil_log, sil_log[-500:]
+    return (out_dir / f"{SCENARIO}__sf__position.trajectory.csv").read_bytes()
+
+
+@pytest.mark.sil
+@pytest.mark.timeout(240)
+def test_a_lockstep_run_beside_a_cpu_burner_gives_the_same_trajectory_bit_for_bit(tmp_path):
+    first = _run(tmp_path / "a")
+    assert first.count(b"\n") > 500
+    burner = subprocess.Popen(
+        [sys.executable, "-c", "import time\nt = time.monotonic() + 120\nwhile time.monotonic() < t: pass"]
+    )
+    try:
+        loaded = _run(tmp_path / "c")
+    finally:
+        burner.kill()
+        burner.wait(timeout=10)
+    assert loaded == first

@@ -245,9 +245,9 @@ def run_loop(
     monotonic = time.monotonic
     gc.collect()
     gc.freeze()  # startup objects (numpy, scipy, pymavlink) never need scanning again: shorter GC pauses
-    t0 = monotonic()
     if lockstep is not None:
         _await_start(lockstep, endpoints, traffic, received, stop)
+    t0 = monotonic()  # after the lockstep start: the factor is the loop's
     every = max(1, core.rate_hz // TRAJECTORY_HZ)
     if trajectory is not None:
         trajectory.write(TRAJECTORY_HEADER + "\n")

@@ -1,0 +1,89 @@
+"""Lockstep pair throughput: one ``sil-vessel --lockstep --speedup max`` + one ``guidance-service``.
+
+Target (issue): a lockstep pair runs a thesis scenario at >= 50x real time, i.e. <= 20,000 us of
+wall time per simulated second. ``python -m benchmarks.bench_lockstep [SCENARIO...]`` runs each
+scenario (default: 02_head_on, 03_crossing, 07_complex; planner sf, position setpoints) through
+:func:`sil_vessel.harness.run.run_sil_scenario` and prints the vessel's own figure (simulated
+time over the wall time of its loop, from the first step to the stop: process start-up and
+planner compilation excluded) and the machine's load average. The ``cases()`` figure (the
+``python -m benchmarks`` table) is the whole run including start-up, per simulated second.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import sys
+import tempfile
+from pathlib import Path
+
+from benchmarks.harness import Case
+
+ROOT = Path(__file__).resolve().parents[1]
+DEFAULT = ("02_head_on", "03_crossing", "07_complex")
+TARGET_FACTOR = 50.0
+TARGET_US_PER_SIM_S = 1e6 / TARGET_FACTOR
+_STOPPED = re.compile(r"stopped at t = ([0-9.]+) s sim after ([0-9.]+) s wall")
+
+
+def run_pair(name: str, out_dir: Path) -> tuple[float, float, dict]:
+    """One lockstep run of thesis scenario ``name``: (simulated s, loop wall s, lockstep counters)."""
+    from sil_vessel.harness.run import run_sil_scenario
+
+    res = run_sil_scenario(
+        ROOT / "scenarios" / "thesis" / f"{name}.toml",
+        "sf",
+        "position",
+        speedup=math.inf,
+        out_dir=out_dir,
+        lockstep=True,
+    )
+    if res.run is None:
+        raise RuntimeError(f"{name}: {res.error}")
+    log = (out_dir / f"{name}__sf__position.sil.log").read_text(encoding="utf-8")
+    m = _STOPPED.search(log)
+    if m is None:
+        raise RuntimeError(f"{name}: no stop line in the vessel's log")
+    return float(m.group(1)), float(m.group(2)), res.summary.get("lockstep", {})
+
+
+def cases() -> list[Case]:
+    tmp = Path(tempfile.mkdtemp(prefix="bench-lockstep-"))
+    sim_s, _, _ = run_pair("02_head_on", tmp / "probe")  # deterministic: the same length every run
+
+    def func() -> object:
+        return run_pair("02_head_on", tmp / "run")
+
+    return [
+        Case(
+            "lockstep pair 02_head_on sf per sim s (with start-up)",
+            func,
+            number=1,
+            repeat=1,
+            target_us=TARGET_US_PER_SIM_S,
+            unit_scale=sim_s,
+            note=f"{sim_s:.1f} s simulated",
+        )
+    ]
+
+
+def main(argv: list[str]) -> int:
+    names = argv or list(DEFAULT)
+    tmp = Path(tempfile.mkdtemp(prefix="bench-lockstep-"))
+    worst = math.inf
+    for name in names:
+        sim_s, wall_s, lock = run_pair(name, tmp / name)
+        factor = sim_s / wall_s
+        worst = min(worst, factor)
+        load = os.getloadavg()[0]
+        print(
+            f"{name}: {sim_s:.1f} s simulated in {wall_s:.2f} s wall = {factor:.1f}x real time "
+            f"(target >= {TARGET_FACTOR:g}x); answers {lock.get('answers')}, "
+            f"load average {load:.2f} on {os.cpu_count()} CPUs"
+        )
+    return 0 if worst >= TARGET_FACTOR else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main(sys.argv[1:]))

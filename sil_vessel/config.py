@@ -102,6 +102,13 @@ class SimConfig:
         "(SYSTEM_TIME or SET_POSITION_TARGET_LOCAL_NED stamped with the sample's time_boot_ms)",
     )
     lockstep_link: int = field_spec(0, lo=0, hi=63, doc="index of the MAVLink endpoint lockstep runs on")
+    barrier_members: int = field_spec(
+        0, lo=0, hi=64, doc="fleet: sil-vessel processes kept in step over Zenoh (0 = no barrier)"
+    )
+    barrier_id: str = field_spec("", doc="fleet: this vessel's member id in the barrier")
+    barrier_timeout_s: float = field_spec(
+        5.0, lo=0.01, hi=600.0, unit="s (wall)", doc="fleet: longest wait for the other members"
+    )
     trajectory_file: str = field_spec(
         "", doc="CSV of the true state every 0.1 s of simulated time (exact floats); '' = none"
     )
@@ -124,6 +131,10 @@ class SimConfig:
             parse_speedup(self.speedup)
         except ValueError as exc:
             raise ParamError("speedup", str(exc)) from None
+        if self.barrier_members == 1:
+            raise ParamError("barrier_members", "a barrier needs at least 2 members (0 = off), got 1")
+        if self.barrier_members and not self.barrier_id:
+            raise ParamError("barrier_id", "required with barrier_members")
         if self.plant_rate_hz % self.control_rate_hz != 0:
             raise ParamError(
                 "control_rate_hz",

@@ -226,6 +226,7 @@ def run_loop(
     stop: threading.Event | None = None,
     lockstep: Lockstep | None = None,
     trajectory: TextIO | None = None,
+    barrier: Any = None,
 ) -> RunStats:
     """Run the I/O loop until ``stop`` is set or ``duration_steps`` steps (0 = forever).
 
@@ -233,7 +234,9 @@ def run_loop(
     each step's traffic is published before its telemetry is sent, the pose messages last
     (:func:`~sil_vessel.clock.pose_last`), a sample preceded by the :data:`TRACKS_COUNTER`
     NAMED_VALUE_INT (traffic reports published so far). ``trajectory`` receives
-    :data:`TRAJECTORY_HEADER` rows every 0.1 s of simulated time (``repr`` floats: exact)."""
+    :data:`TRAJECTORY_HEADER` rows every 0.1 s of simulated time (``repr`` floats: exact).
+    ``barrier`` (:class:`~sil_vessel.barrier.FleetBarrier`) is arrived at every 0.1 s of
+    simulated time, after the lockstep answer."""
     from guidance_service.mavlink.endpoint import Received
     from guidance_service.world import OwnShip
 
@@ -260,6 +263,8 @@ def run_loop(
         else:
             for ep in endpoints:
                 ep.poll(received)
+        if barrier is not None and core.step_index % every == 0:
+            barrier.arrive(core.step_index)
         if received:
             wall = monotonic()
             stats.messages_in += len(received)
@@ -422,7 +427,17 @@ def main(argv: Sequence[str] | None = None) -> int:
                     traj = files.enter_context(open(cfg.sim.trajectory_file, "w", encoding="utf-8"))
                 except OSError as exc:
                     return fail(PROG, f"sim.trajectory_file: {exc}", 1)
-            stats = run_loop(core, endpoints, pacer, traffic, duration_steps, stop, lockstep, traj)
+            barrier = None
+            if cfg.sim.barrier_members:
+                if session is None:
+                    return fail(PROG, "sim.barrier_members: the fleet barrier needs Zenoh (zenoh.connect)")
+                from sil_vessel.barrier import FleetBarrier
+
+                barrier = FleetBarrier(
+                    session, cfg.sim.barrier_id, cfg.sim.barrier_members, timeout_s=cfg.sim.barrier_timeout_s
+                )
+                files.callback(barrier.close)
+            stats = run_loop(core, endpoints, pacer, traffic, duration_steps, stop, lockstep, traj, barrier)
         if not args.quiet:
             c = core.counts()
             print(

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import logging
 import threading
+import time
 from typing import Any
 
 from guidance_service.identifiers import check_chunk, check_prefix
@@ -68,18 +69,27 @@ class FleetBarrier:
     def _ready(self, step: int) -> bool:
         return sum(1 for s in self.steps.values() if s >= step) >= self.members - 1
 
-    def arrive(self, step: int) -> bool:
-        """Publish ``step`` and wait for the others; False on a timeout (counted)."""
+    def arrive(self, step: int, stop: threading.Event | None = None) -> bool:
+        """Publish ``step`` and wait for the others; False on a timeout (counted) or when ``stop``
+        is set (not counted)."""
         self._pub.put(str(step).encode())
         if self.broken:
             return False
         timeout = self.start_timeout_s if step == 0 else self.timeout_s
+        deadline = time.monotonic() + timeout
         with self._cond:
             if self._ready(step):
                 self._consecutive = 0
                 return True
             self.waits += 1
-            ok = self._cond.wait_for(lambda: self._ready(step), timeout)
+            ok = False
+            while not ok and (stop is None or not stop.is_set()):
+                left = deadline - time.monotonic()
+                if left <= 0.0:
+                    break
+                ok = self._cond.wait_for(lambda: self._ready(step), min(left, 0.1))
+        if stop is not None and stop.is_set():
+            return False
         if ok:
             self._consecutive = 0
             return True

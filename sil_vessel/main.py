@@ -264,7 +264,7 @@ def run_loop(
             for ep in endpoints:
                 ep.poll(received)
         if barrier is not None and core.step_index % every == 0:
-            barrier.arrive(core.step_index)
+            barrier.arrive(core.step_index, stop)
         if received:
             wall = monotonic()
             stats.messages_in += len(received)

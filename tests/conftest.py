@@ -53,6 +53,7 @@ TIERS: dict[str, str] = {
     "test_evaluation_onset": UNIT,
     "test_evaluation_params": UNIT,
     "test_evaluation_tracks": UNIT,
+    "test_fleet": INTEGRATION,
     "test_frames": UNIT,
     "test_golden_planners": UNIT,
     "test_links_mavlink": UNIT,

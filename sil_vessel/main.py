@@ -4,13 +4,16 @@
 
     sil-vessel [--config FILE] [--mavlink URL]... [--zenoh-listen ENDPOINT]...
                [--zenoh-connect ENDPOINT]... [--speedup FACTOR|max] [--scenario SCENARIO.toml]
-               [--duration SIM_SECONDS] [--signing-key-file FILE]
+               [--duration SIM_SECONDS] [--signing-key-file FILE] [--lockstep]
+               [--lockstep-timeout SECONDS] [--trajectory FILE]
 
 Flags override the config file (``deploy/sil-vessel.example.toml`` documents every key):
 ``--mavlink`` (repeatable) replaces ``mavlink.endpoints``, ``--zenoh-listen``/``--zenoh-connect``
 replace ``zenoh.listen``/``zenoh.connect``, ``--speedup`` sets ``sim.speedup``, ``--scenario``
-``sim.scenario``, ``--duration`` ``sim.duration_s`` and ``--signing-key-file``
-``mavlink.signing_key_file``. A bad config or flag prints one line naming the key and exits
+``sim.scenario``, ``--duration`` ``sim.duration_s``, ``--signing-key-file``
+``mavlink.signing_key_file``, ``--lockstep`` ``sim.lockstep`` (wait for the controller's answer
+to each pose sample, ``docs/lockstep.md``), ``--lockstep-timeout`` ``sim.lockstep_timeout_s`` and
+``--trajectory`` ``sim.trajectory_file`` (the true state every 0.1 s, CSV). A bad config or flag prints one line naming the key and exits
 with status 2; an endpoint that cannot be opened (port in use, no such device) exits with 1.
 SIGTERM/SIGINT stop the vessel cleanly (exit 0); so does reaching ``--duration``.
 

@@ -146,3 +146,17 @@ def test_a_lockstep_run_beside_a_cpu_burner_gives_the_same_trajectory_bit_for_bi
         burner.kill()
         burner.wait(timeout=10)
     assert loaded == first
+
+
+def test_the_daemon_waits_for_the_counted_track_reports_and_gives_up_a_shortfall_once():
+    from guidance_service.daemon.lockstep import LockstepStats, await_tracks
+
+    stats = LockstepStats()
+    counts = {"sil": 3, "seaguide": 7}
+    assert await_tracks(counts, "sil", 3, 1.0, stats) == 0 and stats.tracks_waits == 0
+    assert await_tracks(counts, "sil", 5, 0.01, stats) == 2  # two never came: counted
+    assert stats.tracks_timeouts == 1 and stats.tracks_lost == 2
+    assert await_tracks(counts, "sil", 5, 0.01, stats) == 0  # not waited for again
+    counts["sil"] = 4
+    assert await_tracks(counts, "sil", 6, 0.01, stats) == 0
+    assert stats.tracks_timeouts == 1

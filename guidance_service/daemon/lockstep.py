@@ -1,4 +1,5 @@
-"""The daemon's main-loop iteration in lockstep with a simulator (``clock.lockstep``).
+"""The daemon's side of lockstep with a simulator (``clock.lockstep``): the answer, the wait for
+the counted track reports, the counters; the iteration is ``Daemon._iterate_lockstep``.
 
 The simulator (``sil-vessel --lockstep``) stops after each LOCAL_POSITION_NED sample until it
 is answered, so the daemon runs on vessel time only (:meth:`VesselClock.wall`) and acts once
@@ -15,12 +16,9 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from guidance_service.mavlink.dialect import mavlink
-
-if TYPE_CHECKING:
-    from guidance_service.daemon.main import Daemon, _Cycle
 
 #: poll period of the wait for counted track reports [s wall]
 _TRACK_POLL_S = 0.0002
@@ -52,57 +50,21 @@ def is_answer(msg: Any, time_boot_ms: int) -> bool:
     )
 
 
-def iterate(daemon: Daemon, cycle: _Cycle, stats: LockstepStats) -> bool:
-    """One lockstep iteration (module docstring); True: exit, the mission is complete."""
-    link = daemon.vessel
-    clock = link.clock
-    notes = link.poll(clock.wall(time.monotonic()))
-    daemon._log_notes(notes)
-    pose = link.pose
-    if not link.new_pose or pose is None:
-        if not link.heard:
-            daemon._log_notes(link.tick(time.monotonic()))  # discovery heartbeats, on wall time
-        link.wait(0.05)
-        return False
-    wall = clock.wall(0.0)  # the sample's vessel time
-    daemon._log_notes(link.tick(wall))
-    mission = link.take_mission()
-    now = clock.now(wall)
-    if mission is not None:
-        daemon._adopt_vessel_mission(mission, now)
-    stamp = daemon._stamp_now(now)
-    sub, table = daemon.subscriber, daemon.table
-    if sub is not None and table is not None:
-        _await_tracks(daemon, link.lockstep_tracks, stats)
-        sub.drain(table, stamp, 1 << 30)
-        table.expire(stamp)
-    cycle.next_tick = wall  # a step on every sample
-    daemon._maybe_step(cycle, wall, now, stamp)
-    daemon._publish(daemon.state, now, wall, cycle.due, cycle.periods)
-    ms = round(pose.t_s * 1000.0)
-    if is_answer(link.last_sent, ms):
-        stats.setpoint_answers += 1
-    else:
-        link.send(answer_message(ms))
-    stats.answers += 1
-    return daemon._exit_when_complete(cycle, now, wall)
-
-
-def _await_tracks(daemon: Daemon, expected: int, stats: LockstepStats) -> None:
-    """Wait until the counted track source has delivered ``expected`` reports (bounded)."""
-    sub = daemon.subscriber
-    assert sub is not None
-    src = daemon.cfg.clock.lockstep_track_source
-    counts = sub.queue.pushed_by_source
+def await_tracks(
+    counts: dict[str, int], source: str, expected: int, timeout_s: float, stats: LockstepStats
+) -> int:
+    """Wait (at most ``timeout_s`` of wall time) until ``counts[source]`` (reports pushed so far,
+    written by a Zenoh thread) plus the reports already given up on reach ``expected``. Returns
+    how many are missing at the end (added to ``stats.tracks_lost``: not waited for again)."""
 
     def short() -> int:
-        return expected - stats.tracks_lost - counts.get(src, 0)
+        return expected - stats.tracks_lost - counts.get(source, 0)
 
     if short() <= 0:
-        return
+        return 0
     stats.tracks_waits += 1
     t0 = time.monotonic()
-    deadline = t0 + daemon.cfg.clock.lockstep_tracks_timeout_s
+    deadline = t0 + timeout_s
     while short() > 0 and time.monotonic() < deadline:
         time.sleep(_TRACK_POLL_S)
     stats.tracks_wait_s += time.monotonic() - t0
@@ -110,6 +72,4 @@ def _await_tracks(daemon: Daemon, expected: int, stats: LockstepStats) -> None:
     if missing > 0:
         stats.tracks_timeouts += 1
         stats.tracks_lost += missing
-        daemon.log.emit(
-            "lockstep_tracks_lost", level="warning", missing=missing, expected=expected, source=src
-        )
+    return max(0, missing)

@@ -439,9 +439,7 @@ class Daemon:
     def _iterate(self, cycle: _Cycle) -> bool:
         """One iteration of the main loop (module docstring); True: exit, the mission is complete."""
         if self.lockstep is not None:
-            from guidance_service.daemon import lockstep
-
-            return lockstep.iterate(self, cycle, self.lockstep)
+            return self._iterate_lockstep(cycle, self.lockstep)
         link = self.vessel
         wall = time.monotonic()
         self._read_link(wall)
@@ -459,6 +457,49 @@ class Daemon:
             return True
         link.wait(min(cycle.next_tick - time.monotonic(), 0.05))
         return False
+
+    def _iterate_lockstep(self, cycle: _Cycle, stats: LockstepStats) -> bool:
+        """One iteration in lockstep (:mod:`guidance_service.daemon.lockstep`, ``docs/lockstep.md``):
+        on vessel time only, once per pose sample, answered; between samples only reads."""
+        from guidance_service.daemon.lockstep import answer_message, await_tracks, is_answer
+
+        link = self.vessel
+        clock = link.clock
+        self._log_notes(link.poll(clock.wall(time.monotonic())))
+        pose = link.pose
+        if not link.new_pose or pose is None:
+            if not link.heard:
+                self._log_notes(link.tick(time.monotonic()))  # discovery heartbeats, on wall time
+            link.wait(0.05)
+            return False
+        wall = clock.wall(0.0)  # the sample's vessel time
+        self._log_notes(link.tick(wall))
+        mission = link.take_mission()
+        now = clock.now(wall)
+        if mission is not None:
+            self._adopt_vessel_mission(mission, now)
+        stamp = self._stamp_now(now)
+        if self.subscriber is not None and self.table is not None:
+            c = self.cfg.clock
+            counts = self.subscriber.queue.pushed_by_source
+            missing = await_tracks(
+                counts, c.lockstep_track_source, link.lockstep_tracks, c.lockstep_tracks_timeout_s, stats
+            )
+            if missing:
+                self.log.emit("lockstep_tracks_lost", level="warning", missing=missing,
+                              expected=link.lockstep_tracks, source=c.lockstep_track_source)  # fmt: skip
+            self.subscriber.drain(self.table, stamp, 1 << 30)
+            self.table.expire(stamp)
+        cycle.next_tick = wall  # a step on every sample
+        self._maybe_step(cycle, wall, now, stamp)
+        self._publish(self.state, now, wall, cycle.due, cycle.periods)
+        ms = round(pose.t_s * 1000.0)
+        if is_answer(link.last_sent, ms):
+            stats.setpoint_answers += 1
+        else:
+            link.send(answer_message(ms))
+        stats.answers += 1
+        return self._exit_when_complete(cycle, now, wall)
 
     def _read_link(self, wall: float) -> None:
         """Read everything, send the heartbeat and requests; log the link's notes."""

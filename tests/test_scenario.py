@@ -13,7 +13,9 @@ def test_eight_thesis_scenarios_with_table_7_4_obstacle_counts():
     assert counts == [1, 1, 1, 3, 3, 3, 5, 5]
 
 
-@pytest.mark.parametrize("f", sorted(glob.glob("scenarios/*/*.toml")))
+@pytest.mark.parametrize(
+    "f", sorted(f for f in glob.glob("scenarios/*/*.toml") if not f.startswith("scenarios/fleet/"))
+)  # the fleet scenarios ([[vessels]]) load through sil_vessel.harness.fleet: tests/test_fleet.py
 def test_every_shipped_scenario_loads(f):
     s = load_scenario(f)
     assert s.workspace.contains(*s.own.start_m) and s.duration_s > 0

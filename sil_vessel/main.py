@@ -13,13 +13,15 @@ replace ``zenoh.listen``/``zenoh.connect``, ``--speedup`` sets ``sim.speedup``, 
 ``sim.scenario``, ``--duration`` ``sim.duration_s``, ``--signing-key-file``
 ``mavlink.signing_key_file``, ``--lockstep`` ``sim.lockstep`` (wait for the controller's answer
 to each pose sample, ``docs/lockstep.md``), ``--lockstep-timeout`` ``sim.lockstep_timeout_s`` and
-``--trajectory`` ``sim.trajectory_file`` (the true state every 0.1 s, CSV). A bad config or flag prints one line naming the key and exits
-with status 2; an endpoint that cannot be opened (port in use, no such device) exits with 1.
-SIGTERM/SIGINT stop the vessel cleanly (exit 0); so does reaching ``--duration``.
+``--trajectory`` ``sim.trajectory_file`` (the true state every 0.1 s, CSV). A bad config or flag
+prints one line naming the key and exits with status 2; an endpoint that cannot be opened (port
+in use, no such device) exits with 1. SIGTERM/SIGINT stop the vessel cleanly (exit 0); so does
+reaching ``--duration``.
 
 The loop, per plant step: wait for the step's wall deadline (:mod:`sil_vessel.clock`), read
-every endpoint without blocking, hand the accepted messages to the core (they act at this
-step), step the core, send what it returns, publish the traffic that is due on Zenoh.
+every endpoint without blocking (in lockstep: until the pending sample is answered), arrive at
+the fleet barrier when there is one, hand the accepted messages to the core (they act at this
+step), step the core, publish the traffic that is due on Zenoh, send what the step returned.
 """
 
 from __future__ import annotations

@@ -236,6 +236,8 @@ def run_loop(
     """Run the I/O loop until ``stop`` is set or ``duration_steps`` steps (0 = forever).
 
     With ``lockstep`` the step after a lockstep sample waits for its answer (:class:`Lockstep`);
+    what the steps between two samples send is held back and sent with the next sample (at
+    most 0.1 s of simulated time later: one wake-up of the controller per sample);
     each step's traffic is published before its telemetry is sent, the pose messages last
     (:func:`~sil_vessel.clock.pose_last`), a sample preceded by the :data:`TRACKS_COUNTER`
     NAMED_VALUE_INT (traffic reports published so far). ``trajectory`` receives
@@ -257,6 +259,7 @@ def run_loop(
         _await_start(lockstep, endpoints, traffic, received, stop)
     t0 = monotonic()  # after the lockstep start: the factor is the loop's
     every = max(1, core.rate_hz // TRAJECTORY_HZ)
+    held: list[tuple[int | None, Any]] = []  # lockstep: sent with the next sample (or 0.1 s)
     if trajectory is not None:
         trajectory.write(TRAJECTORY_HEADER + "\n")
         _trajectory_row(trajectory, core)
@@ -276,7 +279,10 @@ def run_loop(
             for r in received:
                 out = core.handle(r.link, r.msg, wall)
                 if out:
-                    stats.messages_out += _route(endpoints, out)
+                    if lockstep is not None:
+                        held.extend(out)
+                    else:
+                        stats.messages_out += _route(endpoints, out)
             sig = bad = unk = 0
             for ep in endpoints:
                 c = ep.counters
@@ -286,7 +292,11 @@ def run_loop(
             core.note_link_rejections(sig, bad, unk)
             received.clear()
         if core.mission.upload is not None:
-            stats.messages_out += _route(endpoints, core.mission.tick(monotonic()))
+            out = core.mission.tick(monotonic())
+            if lockstep is not None:
+                held.extend(out)
+            else:
+                stats.messages_out += _route(endpoints, out)
         out = core.step([ep.has_peer for ep in endpoints])
         if trajectory is not None and core.step_index % every == 0:
             _trajectory_row(trajectory, core)
@@ -299,14 +309,19 @@ def run_loop(
                 vn, ve = body_to_ned(s.surge_mps, s.sway_mps, s.heading_rad)
                 own = OwnShip(s.north_m, s.east_m, s.heading_rad, vn, ve)
             traffic.publish_due(core.sim_time_s, origin, own, own_yaw_rate_rps=core.state.yaw_rate_rps)
-        if out:
-            if lockstep is not None:
-                out = pose_last(out)
-                if lockstep.sent(out):
-                    n = traffic.published if traffic is not None else 0
-                    counter = named_value_int(core.time_boot_ms, TRACKS_COUNTER, n)
-                    k = next(i for i, (d, m) in enumerate(out) if d == lockstep.link and _is_pose(m))
-                    out.insert(k, (lockstep.link, counter))
+        if lockstep is not None:
+            out = pose_last(out)
+            sample = lockstep.sent(out)
+            if sample:
+                n = traffic.published if traffic is not None else 0
+                counter = named_value_int(core.time_boot_ms, TRACKS_COUNTER, n)
+                k = next(i for i, (d, m) in enumerate(out) if d == lockstep.link and _is_pose(m))
+                out.insert(k, (lockstep.link, counter))
+            held.extend(out)
+            if held and (sample or core.step_index % every == 0):
+                stats.messages_out += _route(endpoints, held)
+                held.clear()
+        elif out:
             stats.messages_out += _route(endpoints, out)
     # the link counters of the last polls (even when nothing was accepted)
     core.note_link_rejections(

@@ -106,8 +106,10 @@ def test_the_answer_is_system_time_stamped_with_the_sample():
 
 REPO = Path(__file__).resolve().parents[1]
 SCENARIO = "03_crossing"
+#: simulated seconds compared: the crossing encounter and its replans, not the whole run
+DURATION_S = 60.0
 #: long lockstep timeouts: a timeout (counted) is the only way a run could depend on the load
-LONG_TIMEOUTS_SIL = ("--lockstep-timeout", "30")
+LONG_TIMEOUTS_SIL = ("--lockstep-timeout", "30", "--duration", f"{DURATION_S:g}")
 LONG_TIMEOUTS_DAEMON = {"clock.lockstep_tracks_timeout_s": 30.0, "mission.settle_s": 0.3}
 
 
@@ -124,9 +126,10 @@ def _run(out_dir):
         sil_extra_args=LONG_TIMEOUTS_SIL,
         lockstep=True,
     )
-    assert res.run is not None and res.run.reached, res.error
+    assert res.run is not None and not res.run.collision, res.error
     lock = res.summary["lockstep"]
     assert lock["tracks_timeouts"] == 0 and lock["answers"] > 500
+    assert res.summary["replans"] + res.summary["planner_calls"] > 3 and res.summary["tracks"]["accepted"] > 0
     sil_log = (out_dir / f"{SCENARIO}__sf__position.sil.log").read_text()
     assert "timeouts 0," in sil_log, sil_log[-500:]
     return (out_dir / f"{SCENARIO}__sf__position.trajectory.csv").read_bytes()
@@ -136,7 +139,7 @@ def _run(out_dir):
 @pytest.mark.timeout(240)
 def test_a_lockstep_run_beside_a_cpu_burner_gives_the_same_trajectory_bit_for_bit(tmp_path):
     first = _run(tmp_path / "a")
-    assert first.count(b"\n") > 500
+    assert first.count(b"\n") == 1 + round(DURATION_S * 10) + 1  # header, t = 0, every 0.1 s
     burner = subprocess.Popen(
         [sys.executable, "-c", "import time\nt = time.monotonic() + 120\nwhile time.monotonic() < t: pass"]
     )

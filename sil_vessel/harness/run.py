@@ -339,6 +339,8 @@ def run_sil_scenario(
         while time.monotonic() - t0 < limit:
             if daemon.popen.poll() is not None:
                 break
+            if lockstep and sil.popen.poll() is not None:
+                break  # in lockstep the vessel's --duration ends the run
             daemon.rss_mb = daemon.peak_rss_mb() or daemon.rss_mb
             if progress is not None and recorder.last_time_s >= next_progress:
                 smp = recorder.samples()

@@ -5,7 +5,9 @@ wall time per simulated second. ``python -m benchmarks.bench_lockstep [SCENARIO.
 scenario (default: 02_head_on, 03_crossing, 07_complex; planner sf, position setpoints) through
 :func:`sil_vessel.harness.run.run_sil_scenario` and prints the vessel's own figure (simulated
 time over the wall time of its loop, from the first step to the stop: process start-up and
-planner compilation excluded) and the machine's load average. The ``cases()`` figure (the
+planner compilation excluded), the CPU time both processes used over the whole run and the
+machine's load average (the pair alternates: on a loaded machine each hand-over waits for a
+time slice, and the factor falls with the load). The ``cases()`` figure (the
 ``python -m benchmarks`` table) is the whole run including start-up, per simulated second.
 """
 
@@ -14,6 +16,7 @@ from __future__ import annotations
 import math
 import os
 import re
+import resource
 import sys
 import tempfile
 from pathlib import Path
@@ -27,9 +30,17 @@ TARGET_US_PER_SIM_S = 1e6 / TARGET_FACTOR
 _STOPPED = re.compile(r"stopped at t = ([0-9.]+) s sim after ([0-9.]+) s wall")
 
 
-def run_pair(name: str, out_dir: Path) -> tuple[float, float, dict]:
-    """One lockstep run of thesis scenario ``name``: (simulated s, loop wall s, lockstep counters)."""
+def _children_cpu_s() -> float:
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
+
+
+def run_pair(name: str, out_dir: Path) -> tuple[float, float, dict, float]:
+    """One lockstep run of thesis scenario ``name``: (simulated s, loop wall s, lockstep counters,
+    CPU s of both processes over the whole run, start-up included)."""
     from sil_vessel.harness.run import run_sil_scenario
+
+    cpu0 = _children_cpu_s()
 
     res = run_sil_scenario(
         ROOT / "scenarios" / "thesis" / f"{name}.toml",
@@ -45,12 +56,12 @@ def run_pair(name: str, out_dir: Path) -> tuple[float, float, dict]:
     m = _STOPPED.search(log)
     if m is None:
         raise RuntimeError(f"{name}: no stop line in the vessel's log")
-    return float(m.group(1)), float(m.group(2)), res.summary.get("lockstep", {})
+    return float(m.group(1)), float(m.group(2)), res.summary.get("lockstep", {}), _children_cpu_s() - cpu0
 
 
 def cases() -> list[Case]:
     tmp = Path(tempfile.mkdtemp(prefix="bench-lockstep-"))
-    sim_s, _, _ = run_pair("02_head_on", tmp / "probe")  # deterministic: the same length every run
+    sim_s = run_pair("02_head_on", tmp / "probe")[0]  # deterministic: the same length every run
 
     def func() -> object:
         return run_pair("02_head_on", tmp / "run")
@@ -73,14 +84,16 @@ def main(argv: list[str]) -> int:
     tmp = Path(tempfile.mkdtemp(prefix="bench-lockstep-"))
     worst = math.inf
     for name in names:
-        sim_s, wall_s, lock = run_pair(name, tmp / name)
+        load0 = os.getloadavg()[0]
+        sim_s, wall_s, lock, cpu_s = run_pair(name, tmp / name)
         factor = sim_s / wall_s
         worst = min(worst, factor)
-        load = os.getloadavg()[0]
+        load = (load0 + os.getloadavg()[0]) / 2
         print(
             f"{name}: {sim_s:.1f} s simulated in {wall_s:.2f} s wall = {factor:.1f}x real time "
-            f"(target >= {TARGET_FACTOR:g}x); answers {lock.get('answers')}, "
-            f"load average {load:.2f} on {os.cpu_count()} CPUs"
+            f"(target >= {TARGET_FACTOR:g}x); answers {lock.get('answers')}; CPU of both processes "
+            f"{cpu_s:.1f} s for the whole run (start-up included); load average {load:.1f} on "
+            f"{os.cpu_count()} CPUs"
         )
     return 0 if worst >= TARGET_FACTOR else 1
 

@@ -47,7 +47,7 @@ class VesselClock:
     def observe(self, vessel_t_s: float, wall_s: float) -> bool:
         reset = self.last_vessel_s is not None and vessel_t_s < self.last_vessel_s - self.reboot_jump_s
         if self.lockstep:
-            pass
+            pass  # vessel time is the clock: no rate to estimate (it stays 1)
         elif reset or self.anchor is None:
             self.anchor = (vessel_t_s, wall_s)
         else:

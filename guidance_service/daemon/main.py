@@ -28,6 +28,7 @@ its main loop is described in ``docs/daemon.md``.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import gc
 import json
 import math
@@ -60,6 +61,7 @@ if TYPE_CHECKING:
     from guidance_service.bus.publishers import TelemetryPublisher
     from guidance_service.bus.subscribers import TrackSubscriber
     from guidance_service.daemon.config import DaemonConfig
+    from guidance_service.daemon.lockstep import LockstepStats
     from guidance_service.daemon.loop_state import Event, LoopParams, LoopState, StepOutput
     from guidance_service.mavlink.vessel_link import VesselLink
     from guidance_service.tracks.table import TrackTable
@@ -261,6 +263,11 @@ class Daemon:
         """The AIS_VESSEL forwarder (:mod:`guidance_service.mavlink.ais_out`), with a bus only."""
         self.recorder: Any = None
         """The MCAP recording of the bus (:mod:`guidance_service.recording`), when configured."""
+        self.lockstep: LockstepStats | None = None
+        if cfg.clock.lockstep:
+            from guidance_service.daemon.lockstep import LockstepStats
+
+            self.lockstep = LockstepStats()
 
     @property
     def vessel(self) -> VesselLink:
@@ -447,6 +454,8 @@ class Daemon:
 
     def _iterate(self, cycle: _Cycle) -> bool:
         """One iteration of the main loop (module docstring); True: exit, the mission is complete."""
+        if self.lockstep is not None:
+            return self._iterate_lockstep(cycle, self.lockstep)
         link = self.vessel
         wall = time.monotonic()
         self._read_link(wall)
@@ -467,11 +476,58 @@ class Daemon:
         link.wait(min(cycle.next_tick - time.monotonic(), 0.05))
         return False
 
+    def _iterate_lockstep(self, cycle: _Cycle, stats: LockstepStats) -> bool:
+        """One iteration in lockstep (:mod:`guidance_service.daemon.lockstep`, ``docs/lockstep.md``):
+        on vessel time only, once per pose sample, answered; between samples only reads."""
+        from guidance_service.daemon.lockstep import answer_message, await_tracks, is_answer
+
+        link = self.vessel
+        clock = link.clock
+        self._log_notes(link.poll(clock.wall(time.monotonic())))
+        pose = link.pose
+        if not link.new_pose or pose is None:
+            if not link.heard:
+                self._log_notes(link.tick(time.monotonic()))  # discovery heartbeats, on wall time
+            link.wait(0.05)
+            return False
+        wall = clock.wall(0.0)  # the sample's vessel time
+        self._log_notes(link.tick(wall))
+        mission = link.take_mission()
+        now = clock.now(wall)
+        if mission is not None:
+            self._adopt_vessel_mission(mission, now)
+        stamp = self._stamp_now(now)
+        if self.subscriber is not None and self.table is not None:
+            c = self.cfg.clock
+            counts = self.subscriber.queue.pushed_by_source
+            missing = await_tracks(
+                counts, c.lockstep_track_source, link.lockstep_tracks, c.lockstep_tracks_timeout_s, stats
+            )
+            if missing:
+                self.log.emit("lockstep_tracks_lost", level="warning", missing=missing,
+                              expected=link.lockstep_tracks, source=c.lockstep_track_source)  # fmt: skip
+            self.subscriber.drain(self.table, stamp, 1 << 30)
+            self.table.expire(stamp)
+        cycle.next_tick = wall  # a step on every sample
+        self._maybe_step(cycle, wall, now, stamp)
+        self._publish(self.state, now, wall, cycle.due, cycle.periods)
+        ms = round(pose.t_s * 1000.0)
+        if is_answer(link.last_sent, ms):
+            stats.setpoint_answers += 1
+        else:
+            link.send(answer_message(ms))
+        stats.answers += 1
+        return self._exit_when_complete(cycle, now, wall)
+
     def _read_link(self, wall: float) -> None:
         """Read everything, send the heartbeat and requests; log the link's notes."""
         link = self.vessel
         notes = link.poll(wall)
         notes += link.tick(wall)
+        self._log_notes(notes)
+
+    def _log_notes(self, notes: Sequence[Any]) -> None:
+        """Log the link's notes (a reboot clears the tracks, a lost link restarts the cycle count)."""
         for n in notes:
             self.log.emit(n.name, **n.fields)
             if n.name == "vessel_reboot" and self.table is not None:
@@ -798,6 +854,8 @@ def run_summary(daemon: Daemon, st: LoopState) -> dict[str, Any]:
         }
     if daemon.ais_out is not None:
         out["ais_out"] = {"sent": daemon.ais_out.sent, "errors": daemon.ais_out.errors}
+    if daemon.lockstep is not None:
+        out["lockstep"] = dataclasses.asdict(daemon.lockstep)
     if times is not None:
         out["loop"] = {
             "steps": times.count,

@@ -86,7 +86,9 @@ class MavlinkConfig:
         "passphrase (secret = SHA-256 of it); '' = signing off",
     )
     signing_allow_unsigned: tuple[str, ...] = field_spec(
-        ("HEARTBEAT", "RADIO_STATUS"), doc="message types accepted unsigned while signing is on"
+        ("RADIO_STATUS",),
+        doc="message types accepted unsigned while signing is on (never trusted for mode, arm or "
+        "link state; ArduPilot accepts only RADIO_STATUS)",
     )
     heartbeat_hz: float = field_spec(1.0, lo=0.1, hi=10.0, unit="Hz (wall)", doc="own HEARTBEAT rate")
     position_source: str = field_spec(
@@ -100,6 +102,10 @@ class MavlinkConfig:
     )
     udp_receive_buffer_bytes: int = field_spec(
         4 * 1024 * 1024, lo=65536, hi=1 << 30, unit="B", doc="SO_RCVBUF asked for on UDP links"
+    )
+    udpin_max_peers: int = field_spec(8, lo=1, hi=1024, doc="udpin: peers sent to at most (new ones refused)")
+    udpin_peer_timeout_s: float = field_spec(
+        10.0, lo=0.1, hi=3600.0, unit="s (wall)", doc="udpin: a peer silent this long is forgotten"
     )
 
     def validate(self) -> None:

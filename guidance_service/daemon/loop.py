@@ -729,11 +729,15 @@ def _maybe_replan(
 
 
 def _thrust(tau: Vec3, maxima: Vec3) -> ThrustSetpoint:
+    """MANUAL_CONTROL values ``round(1000 tau_i / max_i)`` clipped to [-1000, 1000]; a non-finite
+    component commands 0 and reads as saturated (never an exception, never a NaN on the wire)."""
     vals = []
     sat = False
     for t, m in zip(tau, maxima, strict=True):
         x = t / m
-        if x > 1.0:
+        if not math.isfinite(x):
+            x, sat = 0.0, True
+        elif x > 1.0:
             x, sat = 1.0, True
         elif x < -1.0:
             x, sat = -1.0, True

@@ -86,6 +86,7 @@ EVENT_LEVELS = {
     "plan_none": "warning",
     "leg_restart": "warning",
     "vessel_reboot": "warning",
+    "mavlink_rejected": "warning",
     "error": "error",
 }
 _PHASE_MODES = {
@@ -400,6 +401,8 @@ class Daemon:
             signing=self.vessel.signing,
             clock=cfg.clock.source,
         )
+        if self.vessel.key_file_warning:
+            self.log.emit("signing_key_permissions", level="warning", detail=self.vessel.key_file_warning)
 
     def _first_cycle(self, params: LoopParams) -> _Cycle:
         """The loop state before the first step (the config mission adopted) and the schedule."""

@@ -13,15 +13,22 @@ Connection strings (:func:`check_connection_string`): ``udpin:HOST:PORT`` (liste
 ``tcpin:HOST:PORT`` (accept one client at a time), ``tcp:HOST:PORT`` (connect) and serial devices
 (``/dev/ttyUSB0``, ``/dev/ttyACM0,115200``, ``COM3``).
 
-UDP: SO_RCVBUF is enlarged (the granted size in :attr:`MavlinkEndpoint.rcvbuf_bytes`); a
-``udpin`` endpoint sends to every peer address from which it has accepted a frame; the parser is
-reset per datagram. ``pymavlink.mavutil`` is imported when the first endpoint is opened.
+UDP: SO_RCVBUF is enlarged (the granted size in :attr:`MavlinkEndpoint.rcvbuf_bytes`); the parser
+is reset per datagram. A ``udpout`` socket is connected to its peer (so the kernel binds it to the
+address that reaches the peer, never 0.0.0.0) and a datagram from any other address is dropped
+(``foreign_peer``). A ``udpin`` endpoint sends to every peer from which it has accepted a frame
+within ``peer_timeout_s``, at most ``max_peers`` of them: a new peer beyond that is refused
+(``peer_cap``) unless its frame was signed and an unsigned-only peer can be dropped for it.
+``pymavlink.mavutil`` is imported when
+the first endpoint is opened. With signing, the endpoints of one process share one
+:class:`~guidance_service.mavlink.signing.SignatureVerifier` (one replay state, as ArduPilot).
 """
 
 from __future__ import annotations
 
 import contextlib
 import errno
+import math
 import re
 import socket
 import time
@@ -74,15 +81,25 @@ class LinkCounters:
     frames_out: int = 0
     recv_errors: int = 0
     send_errors: int = 0
+    foreign_peer: int = 0
+    peer_cap: int = 0
+    peers_expired: int = 0
     last_error: str = ""
 
 
 @dataclass(slots=True)
 class Received:
-    """A decoded, accepted message and the endpoint index it arrived on."""
+    """A decoded, accepted message and the endpoint index it arrived on. ``trusted`` is False
+    for a frame accepted unsigned while signing is on (the allow-list): it must not change state."""
 
     link: int
     msg: Any
+    trusted: bool = True
+
+
+#: udpin peers kept at most, and the silence after which one is forgotten
+DEFAULT_MAX_PEERS = 8
+DEFAULT_PEER_TIMEOUT_S = 10.0
 
 
 def _new_parser(system_id: int, component_id: int) -> Any:
@@ -136,6 +153,11 @@ class MavlinkEndpoint:
     counters: LinkCounters = field(default_factory=LinkCounters)
     rcvbuf_bytes: int = 0
     kind: str = "other"
+    max_peers: int = DEFAULT_MAX_PEERS
+    peer_timeout_s: float = DEFAULT_PEER_TIMEOUT_S
+    peer: tuple[str, int] | None = None
+    """The one address a ``udpout`` endpoint accepts datagrams from."""
+    _trusted_peers: set[Any] = field(default_factory=set)
 
     @classmethod
     def open(
@@ -147,8 +169,15 @@ class MavlinkEndpoint:
         signing_key: bytes | None = None,
         allow_unsigned_ids: frozenset[int] = frozenset(),
         udp_rcvbuf_bytes: int = 4 * 1024 * 1024,
+        *,
+        verifier: SignatureVerifier | None = None,
+        max_peers: int = DEFAULT_MAX_PEERS,
+        peer_timeout_s: float = DEFAULT_PEER_TIMEOUT_S,
     ) -> MavlinkEndpoint:
-        """Open ``url`` with pymavlink (MAVLink 2, ardupilotmega); ``OSError``/``ValueError`` on failure."""
+        """Open ``url`` with pymavlink (MAVLink 2, ardupilotmega); ``OSError``/``ValueError`` on failure.
+
+        ``verifier``: the process's shared signature verifier (a new one from ``signing_key``
+        when None)."""
         from pymavlink import mavutil
 
         kwargs: dict[str, Any] = {"source_system": system_id, "source_component": component_id}
@@ -157,28 +186,36 @@ class MavlinkEndpoint:
         conn = mavutil.mavlink_connection(url, dialect="ardupilotmega", **kwargs)
         kind = "other"
         rcvbuf = 0
+        peer = None
         if isinstance(conn, mavutil.mavudp):
             kind = "udp"
             rcvbuf = enlarge_receive_buffer(conn.port, udp_rcvbuf_bytes)
+            if not conn.udp_server and not conn.broadcast:
+                peer = _connect_udpout(conn)
         elif isinstance(conn, mavutil.mavtcpin):
             kind = "tcpin"
-        verifier = None
         if signing_key is not None:
             now_ts = signing_timestamp_now(time.time())
-            verifier = SignatureVerifier(signing_key, allow_unsigned_ids, now_ts)
+            if verifier is None:
+                verifier = SignatureVerifier(signing_key, allow_unsigned_ids, now_ts)
             conn.setup_signing(
                 signing_key, sign_outgoing=True, initial_timestamp=now_ts, link_id=index & 0xFF
             )
+        else:
+            verifier = None
         return cls(
-            index, url, conn, _new_parser(system_id, component_id), verifier, rcvbuf_bytes=rcvbuf, kind=kind
-        )
+            index, url, conn, _new_parser(system_id, component_id), verifier, rcvbuf_bytes=rcvbuf,
+            kind=kind, max_peers=max_peers, peer_timeout_s=peer_timeout_s, peer=peer,
+        )  # fmt: skip
 
     # ---- receive ------------------------------------------------------------------------
     def _accept(self, m: Any, out: list[Received]) -> bool:
+        """Append ``m`` when it passes; True when it was accepted *trusted*."""
         c = self.counters
         if isinstance(m, mavlink.MAVLink_bad_data):
             c.bad_data += 1
             return False
+        trusted = True
         if self.verifier is not None:
             verdict = self.verifier.check(
                 m.get_msgbuf(),
@@ -190,20 +227,34 @@ class MavlinkEndpoint:
             if verdict not in (SignatureVerifier.ACCEPT, SignatureVerifier.ACCEPT_UNSIGNED):
                 c.signature += 1
                 return False
+            trusted = verdict == SignatureVerifier.ACCEPT
         if isinstance(m, mavlink.MAVLink_unknown):
             c.unknown += 1
             return False
         c.frames += 1
-        out.append(Received(self.index, m))
-        return True
+        out.append(Received(self.index, m, trusted))
+        return trusted
 
     def _parse(self, data: bytes, out: list[Received]) -> bool:
+        """Parse and accept the frames of ``data``; True when one was accepted trusted."""
         self.counters.bytes_in += len(data)
-        msgs = self.parser.parse_buffer(data)
+        try:
+            msgs = self.parser.parse_buffer(data)
+        except Exception as exc:  # a pymavlink decode error: the datagram is bad data
+            self.counters.bad_data += 1
+            self.counters.last_error = f"parse: {type(exc).__name__}: {exc}"
+            _reset_parser(self.parser)
+            return False
         accepted = False
         if msgs:
             for m in msgs:
                 accepted |= self._accept(m, out)
+        return accepted
+
+    def parse_datagram(self, data: bytes, out: list[Received]) -> bool:
+        """Parse one datagram as the UDP path does (parser reset after it); for tests and fuzzing."""
+        accepted = self._parse(data, out)
+        _reset_parser(self.parser)
         return accepted
 
     def poll(self, out: list[Received]) -> None:
@@ -244,11 +295,51 @@ class MavlinkEndpoint:
                 if exc.errno in (errno.EAGAIN, errno.EWOULDBLOCK, errno.ECONNREFUSED):
                     return
                 raise
-            accepted = self._parse(data, out)
+            if self.peer is not None and addr[:2] != self.peer:
+                self.counters.foreign_peer += 1
+                continue
+            if conn.udp_server:
+                self._udpin_datagram(conn, data, addr, out)
+                continue
+            self._parse(data, out)
             _reset_parser(self.parser)
-            if accepted and conn.udp_server and addr not in conn.clients:
-                conn.clients.add(addr)
-                conn.clients_last_alive[addr] = time.time()
+
+    def _udpin_datagram(self, conn: Any, data: bytes, addr: Any, out: list[Received]) -> None:
+        """A udpin datagram; its sender becomes (or stays) a peer when a frame of it is accepted.
+
+        At ``max_peers``, a new sender is not added (``peer_cap``; its frames are still handled)
+        unless its frame is trusted and an untrusted peer can be forgotten to make room."""
+        now = time.monotonic()
+        self.expire_peers(now)
+        n_before = len(out)
+        trusted = self._parse(data, out)
+        _reset_parser(self.parser)
+        if len(out) == n_before:
+            return
+        if addr not in conn.clients and len(conn.clients) >= self.max_peers:
+            untrusted = [a for a in conn.clients if a not in self._trusted_peers]
+            if not (trusted and untrusted):
+                self.counters.peer_cap += 1
+                return
+            oldest = min(untrusted, key=lambda a: conn.clients_last_alive.get(a, -math.inf))
+            conn.clients.discard(oldest)
+            conn.clients_last_alive.pop(oldest, None)
+        conn.clients.add(addr)
+        conn.clients_last_alive[addr] = now
+        if trusted:
+            self._trusted_peers.add(addr)
+
+    def expire_peers(self, now_s: float) -> int:
+        """Forget udpin peers silent (no trusted frame) for over ``peer_timeout_s``; how many."""
+        conn = self.conn
+        alive = conn.clients_last_alive
+        gone = [a for a in conn.clients if now_s - alive.get(a, -math.inf) > self.peer_timeout_s]
+        for a in gone:
+            conn.clients.discard(a)
+            alive.pop(a, None)
+            self._trusted_peers.discard(a)
+        self.counters.peers_expired += len(gone)
+        return len(gone)
 
     def _poll_tcpin(self, out: list[Received]) -> None:
         conn = self.conn
@@ -308,6 +399,16 @@ class MavlinkEndpoint:
             self.conn.close()
 
 
+def _connect_udpout(conn: Any) -> tuple[str, int]:
+    """Connect a udpout socket to its (resolved IPv4) peer; returns the peer address."""
+    host, port = conn.destination_addr
+    addr = socket.gethostbyname(host)
+    conn.port.connect((addr, port))
+    conn.destination_addr = (addr, port)
+    conn.resolved_destination_addr = addr
+    return (addr, port)
+
+
 def open_endpoints(
     urls: tuple[str, ...],
     system_id: int,
@@ -316,13 +417,18 @@ def open_endpoints(
     allow_unsigned: tuple[str, ...],
     udp_rcvbuf_bytes: int,
 ) -> list[MavlinkEndpoint]:
-    """Open every endpoint; on failure close those already open and re-raise."""
+    """Open every endpoint (one shared signature verifier); on failure close those open and re-raise."""
     ids = frozenset(message_id(n) for n in allow_unsigned)
+    verifier = None
+    if signing_key is not None:
+        verifier = SignatureVerifier(signing_key, ids, signing_timestamp_now(time.time()))
     out: list[MavlinkEndpoint] = []
     try:
         for i, url in enumerate(urls):
             out.append(
-                MavlinkEndpoint.open(i, url, system_id, component_id, signing_key, ids, udp_rcvbuf_bytes)
+                MavlinkEndpoint.open(
+                    i, url, system_id, component_id, signing_key, ids, udp_rcvbuf_bytes, verifier=verifier
+                )
             )
     except BaseException:
         for ep in out:

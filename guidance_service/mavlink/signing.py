@@ -10,7 +10,8 @@ Signature: the first 6 bytes of ``SHA-256(key + frame without its 6 HMAC bytes)`
 10 us units since 2015-01-01T00:00:00Z. With signing on, a received frame is accepted iff it
 carries a valid signature and a timestamp newer than the last one accepted on its stream
 ``(link_id, sysid, compid)`` (a new stream may be at most one minute behind our timestamp), or it
-is unsigned and its type is in the allow-list. The HMAC is verified before any replay state is
+is unsigned and its type is in the allow-list (such a frame is accepted *untrusted*: it never sets
+state, :mod:`.vessel_link`). The HMAC is verified before any replay state is
 touched, so a forged far-future timestamp cannot lock out later legitimate frames.
 """
 
@@ -44,6 +45,20 @@ def read_signing_key(path: str | Path) -> bytes:
         except ValueError:
             pass
     return hashlib.sha256(text.encode("utf-8")).digest()
+
+
+def key_file_problem(path: str | Path) -> str | None:
+    """A warning when the key file is readable or writable by group or others (mode & 0o077), or None."""
+    try:
+        mode = Path(path).stat().st_mode
+    except OSError:
+        return None
+    if mode & 0o077:
+        return (
+            f"signing key file {str(path)!r} has mode {mode & 0o777:04o}: readable by group/others "
+            "(chmod 600, or pass it with systemd LoadCredential=)"
+        )
+    return None
 
 
 def signing_timestamp_now(unix_time_s: float) -> int:

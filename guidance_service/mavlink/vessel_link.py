@@ -11,9 +11,17 @@ below 80 % of the control rate, at most 5 times) and the vessel mission is downl
 The mission is also downloaded again when MISSION_CURRENT's ``total`` changes, when the vessel
 says "Flight plan received", or every ``mission.refresh_interval_s``.
 
+Hostile input (docs/security.md): every accepted frame is handled in isolation
+(:meth:`VesselLink.handle`): each field used is checked against :data:`~.inbound.FIELD_LIMITS`
+(finite, in range; text decoded from the raw frame as UTF-8 with replacement) and a frame that
+fails, or whose handling raises, is counted by reason (``bad_field``, ``handler_error``) and
+dropped, with a rate-limited ``mavlink_rejected`` note; nothing raised by one frame reaches the
+loop. With signing on, a frame accepted unsigned (the allow-list) is never trusted: it does not
+set mode, arm state or link liveness (counted ``unsigned_ignored``).
+
 Parts: :mod:`.clock` (time), :mod:`.pose` (pose and origins), :mod:`.mission` (download),
 :mod:`.commands` (what is sent), :mod:`.tlog` (recording), :mod:`.endpoint` and :mod:`.signing`
-(transport).
+(transport), :mod:`.inbound` (field checks).
 """
 
 from __future__ import annotations
@@ -37,7 +45,8 @@ from guidance_service.geodesy import GeodeticOrigin
 from guidance_service.mavlink import commands
 from guidance_service.mavlink.clock import VesselClock
 from guidance_service.mavlink.dialect import message_id
-from guidance_service.mavlink.endpoint import MavlinkEndpoint
+from guidance_service.mavlink.endpoint import MavlinkEndpoint, Received
+from guidance_service.mavlink.inbound import RateLimiter, check_fields, statustext_text
 from guidance_service.mavlink.mission import MissionDownload, targets_from_items
 from guidance_service.mavlink.pose import (
     PoseTracker,
@@ -45,7 +54,7 @@ from guidance_service.mavlink.pose import (
     origin_from_gps_global_origin,
     origin_from_home_position,
 )
-from guidance_service.mavlink.signing import read_signing_key
+from guidance_service.mavlink.signing import key_file_problem, read_signing_key
 from guidance_service.mavlink.tlog import TlogWriter
 
 MAV_AUTOPILOT_ARDUPILOTMEGA = 3
@@ -81,10 +90,13 @@ class VesselLink:
         self.clock = VesselClock(cfg.clock.source, cfg.clock.max_rate)
         self.poses = PoseTracker(m.position_source)
         key = read_signing_key(m.signing_key_file) if m.signing_key_file else None
+        #: a warning about the key file (group/world readable), for the daemon to log
+        self.key_file_warning = key_file_problem(m.signing_key_file) if m.signing_key_file else None
         allow = frozenset(message_id(n) for n in m.signing_allow_unsigned)
         self.endpoint = MavlinkEndpoint.open(
-            0, m.url, m.system_id, m.component_id, key, allow, m.udp_receive_buffer_bytes
-        )
+            0, m.url, m.system_id, m.component_id, key, allow, m.udp_receive_buffer_bytes,
+            max_peers=m.udpin_max_peers, peer_timeout_s=m.udpin_peer_timeout_s,
+        )  # fmt: skip
         self.signing = key is not None
         self.tlog = TlogWriter(m.tlog_file, unix_time) if m.tlog_file else None
         self.stream_rate_hz = float(cfg.control.rate_hz)
@@ -130,6 +142,9 @@ class VesselLink:
         self.foreign = 0
         self.acks: dict[int, int] = {}
         self.statustexts: list[str] = []
+        #: frames dropped by the link itself, by reason (bad_field, handler_error, unsigned_ignored)
+        self.dropped: dict[str, int] = {"bad_field": 0, "handler_error": 0, "unsigned_ignored": 0}
+        self._reject_notes = RateLimiter(period_s=1.0)
         self._unix_time = unix_time
         self._received: list[Any] = []
 
@@ -155,14 +170,18 @@ class VesselLink:
         return self.poses.pose
 
     def rejected_by_reason(self) -> dict[str, int]:
-        """Rejected frames by reason (signature, bad_data, unknown, recv_error, pose)."""
+        """Rejected frames by reason (signature, bad_data, unknown, recv_error, foreign_peer,
+        peer_cap, pose, bad_field, handler_error, unsigned_ignored)."""
         c = self.endpoint.counters
         return {
             "signature": c.signature,
             "bad_data": c.bad_data,
             "unknown": c.unknown,
-            "recv_error": getattr(c, "recv_errors", 0),
+            "recv_error": c.recv_errors,
+            "foreign_peer": c.foreign_peer,
+            "peer_cap": c.peer_cap,
             "pose": self.poses.rejected,
+            **self.dropped,
         }
 
     @property
@@ -215,20 +234,49 @@ class VesselLink:
         rx.clear()
         self.endpoint.poll(rx)
         for r in rx:
-            msg = r.msg
             if self.tlog is not None:
-                self.tlog.write(msg.get_msgbuf())
-            self.frames_in += 1
-            if (msg.get_srcSystem(), msg.get_srcComponent()) != self.target:
-                self.foreign += 1
-                continue
-            self._handle(msg, wall_s, notes)
+                self.tlog.write(r.msg.get_msgbuf())
+            self.handle(r, wall_s, notes)
         if self.last_rx_wall is not None:
             age = self.clock.age(self.last_rx_wall, wall_s)
             if self.link_up and age > self.link_lost_s:
                 self.link_up = False
                 notes.append(LinkNote("link_lost", {"age_s": round(age, 3)}))
         return notes
+
+    def handle(self, r: Received, wall_s: float, notes: list[LinkNote]) -> None:
+        """Handle one accepted frame in isolation (module docstring): never raises ``Exception``."""
+        msg = r.msg
+        self.frames_in += 1
+        try:
+            if (msg.get_srcSystem(), msg.get_srcComponent()) != self.target:
+                self.foreign += 1
+                return
+            if not r.trusted:
+                self._drop("unsigned_ignored", msg, "accepted unsigned: not trusted", wall_s, notes)
+                return
+            bad = check_fields(msg)
+            if bad is not None:
+                self._drop("bad_field", msg, bad, wall_s, notes)
+                return
+            self._handle(msg, wall_s, notes)
+        except Exception as exc:  # one frame never stops the loop
+            self._drop("handler_error", msg, f"{type(exc).__name__}: {exc}", wall_s, notes)
+
+    def _drop(self, reason: str, msg: Any, detail: str, wall_s: float, notes: list[LinkNote]) -> None:
+        self.dropped[reason] += 1
+        suppressed = self._reject_notes.allow(reason, wall_s)
+        if suppressed is not None:
+            try:
+                mtype = str(msg.get_type())
+            except Exception:
+                mtype = "?"
+            notes.append(
+                LinkNote(
+                    "mavlink_rejected",
+                    {"reason": reason, "type": mtype, "detail": detail[:160], "suppressed": suppressed},
+                )
+            )
 
     def _new_epoch(self, wall_s: float, notes: list[LinkNote], reason: str) -> None:
         self.epoch += 1
@@ -305,8 +353,7 @@ class VesselLink:
             if total != 0xFFFF and self.mission_total is None:
                 self.mission_total = total
         elif t == "STATUSTEXT":
-            text = bytes(msg.text, "latin-1") if isinstance(msg.text, str) else bytes(msg.text)
-            s = text.split(b"\0", 1)[0].decode("utf-8", "replace")
+            s = statustext_text(msg)
             self.statustexts = [*self.statustexts[-19:], s]
             notes.append(LinkNote("vessel_text", {"severity": int(msg.severity), "text": s}))
             if self.use_vessel_mission and FLIGHT_PLAN_TEXT in s.lower():

@@ -72,6 +72,7 @@ TIERS: dict[str, str] = {
     "test_stepwise": UNIT,
     "test_stream_function": UNIT,
     "test_tiers": UNIT,
+    "test_track_flood": UNIT,
     "test_track_table": UNIT,
     "test_wire": UNIT,
     "test_bound_ports": INTEGRATION,

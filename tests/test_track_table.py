@@ -461,17 +461,18 @@ def test_obstacles_at_rejects_a_non_finite_time():
 # ------------------------------------------------------------------ bounded memory
 
 
-def test_the_table_holds_at_most_max_tracks_and_evicts_only_expired_ones():
+def test_the_table_holds_at_most_max_tracks_and_evicts_only_expired_or_farther_ones():
     table = TrackTable(TrackTableParams(max_tracks=5))
     for i in range(5):  # interval 10 s: each expires 30 s after its report
         assert ingest(table, make_track(f"t{i}", t_s=10.0 + i, interval_s=10.0), now_s=10.0 + i)
-    assert not ingest(table, make_track("t5", t_s=20.0), now_s=20.0)
+    # a new track farther from own ship (at the origin) than every stored one is refused
+    assert not ingest(table, make_track("t5", t_s=20.0, north_m=100.0), now_s=20.0)
     assert table.counts.as_dict() == {"too_many_tracks": 1} and len(table) == 5
     assert ingest(table, make_track("t4", t_s=20.1, north_m=0.1, interval_s=10.0), now_s=20.1)  # updates ok
     # t0 (reported at 10 s) has expired at 40.5 s and is the least recently updated: it makes room
     assert ingest(table, make_track("t6", t_s=40.5), now_s=40.5)
     assert len(table) == 5 and "sil/t0" not in table and table.evicted == 1
-    assert not ingest(table, make_track("t7", t_s=40.6), now_s=40.6)  # t1 (11 s) has not expired yet
+    assert not ingest(table, make_track("t7", t_s=40.6, north_m=100.0), now_s=40.6)  # t1 has not expired
 
 
 def test_the_recent_rejections_are_bounded_and_can_be_read_once():

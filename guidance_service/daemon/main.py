@@ -443,6 +443,7 @@ class Daemon:
             self._adopt_vessel_mission(mission, now)
         stamp = self._stamp_now(now)
         if self.subscriber is not None and self.table is not None:
+            self._tell_table_own_ship()
             self.subscriber.drain(self.table, stamp, self.cfg.tracks.drain_max_items, time_budget_s=0.002)
             self.table.expire(stamp)
         self._maybe_step(cycle, wall, now, stamp)
@@ -451,6 +452,18 @@ class Daemon:
             return True
         link.wait(min(cycle.next_tick - time.monotonic(), 0.05))
         return False
+
+    def _tell_table_own_ship(self) -> None:
+        """Own position, velocity and origin for the table's capacity ranking and jump check."""
+        from guidance_service.frames import body_to_ned
+
+        link = self.vessel
+        pose = link.pose
+        if pose is None or self.table is None:
+            return
+        s = pose.state
+        vn, ve = body_to_ned(s.surge_mps, s.sway_mps, s.heading_rad)
+        self.table.set_own(s.north_m, s.east_m, vn, ve, link.origin)
 
     def _read_link(self, wall: float) -> None:
         """Read everything, send the heartbeat and requests; log the link's notes."""
@@ -565,17 +578,11 @@ class Daemon:
     def _publish(
         self, st: LoopState, now: float, wall: float, due: dict[str, float], rates: dict[str, float]
     ) -> None:
+        """Publish every telemetry topic that is due (``rates`` Hz, ``due`` wall time); a builder
+        that refuses a value (NaN) is logged as ``telemetry_error``, never raised."""
         if self.telemetry is None:
             return
-        from guidance_service.wire import telemetry as tm
-
-        cfg = self.cfg
-        link = self.vessel
-        vid = cfg.vessel_id
-        tb = cfg.clock.time_base
         stamp = self._stamp_now(now)
-        pose = link.pose
-        origin = link.origin
 
         def ready(topic: str) -> bool:
             r = rates[topic]
@@ -585,63 +592,90 @@ class Daemon:
             return True
 
         try:
-            if pose is not None and ready("state"):
-                sp = None
-                mode = "none"
-                tk = st.tracking
-                if tk.setpoint is not None:
-                    s = tk.setpoint
-                    sp = tm.SetpointValues(
-                        s.north_m,
-                        s.east_m,
-                        s.heading_rad,
-                        s.velocity_north_mps,
-                        s.velocity_east_mps,
-                        s.yaw_rate_rps,
-                    )
-                    mode = "position_velocity"
-                elif tk.thrust is not None:
-                    x, y, n = tk.thrust.tau
-                    sp = tm.SetpointValues(surge_force_n=x, sway_force_n=y, yaw_moment_nm=n)
-                    mode = "thrust"
-                self.telemetry.publish_state(
-                    tm.state_message(
-                        vid, stamp, pose.state, time_base=tb, origin=origin,
-                        path_parameter=st.path_parameter, path_parameter_rate_per_s=tk.sigma_dot,
-                        segment_index=st.segment_index, guidance_mode=_PHASE_MODES[str(st.phase)],
-                        autopilot_custom_mode=link.custom_mode, armed=link.armed, setpoint_mode=mode,
-                        setpoint=sp,
-                    )
-                )  # fmt: skip
-            g = st.tracking.guidance
-            if g is not None:
-                key = (len(g.waypoints), st.segment_index)
-                if key != self._last_plan_key or ready("plan"):
-                    self._last_plan_key = key
-                    self.telemetry.publish_plan(
-                        tm.plan_message(
-                            vid, stamp, g, planner=cfg.guidance.method, sigma=st.tracking.sigma,
-                            target_reached=str(st.phase) == "arrived", time_base=tb,
-                        )
-                    )  # fmt: skip
+            if self.vessel.pose is not None and ready("state"):
+                self._publish_state(st, stamp)
+            self._publish_plan(st, stamp, ready)
             if ready("encounters"):
-                self.telemetry.publish_encounters(
-                    tm.encounters_message(vid, stamp, st.replanning.encounters, time_base=tb)
-                )
+                self._publish_encounters(st, stamp)
             if ready("health"):
                 health = self._health(st, stamp, wall)
                 self._last_health = health
                 self.telemetry.publish_health(health)
-            if pose is not None and ready("own_track"):
-                self.telemetry.publish_own_track(
-                    tm.own_track_message(
-                        vid, stamp, pose.state, time_base=tb, origin=origin,
-                        source=cfg.telemetry.own_track_source, radius_m=cfg.telemetry.own_radius_m,
-                        report_interval_s=1.0 / rates["own_track"] if rates["own_track"] > 0 else 0.0,
-                    )
-                )  # fmt: skip
+            if self.vessel.pose is not None and ready("own_track"):
+                self._publish_own_track(stamp, rates["own_track"])
         except ValueError as exc:  # a builder refused a value (NaN): report, never crash
             self.log.emit("telemetry_error", level="warning", error=str(exc))
+
+    def _publish_state(self, st: LoopState, stamp: float) -> None:
+        from guidance_service.wire import telemetry as tm
+
+        link = self.vessel
+        pose = link.pose
+        assert self.telemetry is not None and pose is not None
+        sp = None
+        mode = "none"
+        tk = st.tracking
+        if tk.setpoint is not None:
+            s = tk.setpoint
+            sp = tm.SetpointValues(
+                s.north_m, s.east_m, s.heading_rad, s.velocity_north_mps, s.velocity_east_mps, s.yaw_rate_rps
+            )
+            mode = "position_velocity"
+        elif tk.thrust is not None:
+            x, y, n = tk.thrust.tau
+            sp = tm.SetpointValues(surge_force_n=x, sway_force_n=y, yaw_moment_nm=n)
+            mode = "thrust"
+        self.telemetry.publish_state(
+            tm.state_message(
+                self.cfg.vessel_id, stamp, pose.state, time_base=self.cfg.clock.time_base,
+                origin=link.origin, path_parameter=st.path_parameter,
+                path_parameter_rate_per_s=tk.sigma_dot, segment_index=st.segment_index,
+                guidance_mode=_PHASE_MODES[str(st.phase)], autopilot_custom_mode=link.custom_mode,
+                armed=link.armed, setpoint_mode=mode, setpoint=sp,
+            )
+        )  # fmt: skip
+
+    def _publish_plan(self, st: LoopState, stamp: float, ready: Callable[[str], bool]) -> None:
+        """The plan when its waypoints or segment changed, else at its rate."""
+        from guidance_service.wire import telemetry as tm
+
+        g = st.tracking.guidance
+        if g is None or self.telemetry is None:
+            return
+        key = (len(g.waypoints), st.segment_index)
+        if key != self._last_plan_key or ready("plan"):
+            self._last_plan_key = key
+            self.telemetry.publish_plan(
+                tm.plan_message(
+                    self.cfg.vessel_id, stamp, g, planner=self.cfg.guidance.method, sigma=st.tracking.sigma,
+                    target_reached=str(st.phase) == "arrived", time_base=self.cfg.clock.time_base,
+                )
+            )  # fmt: skip
+
+    def _publish_encounters(self, st: LoopState, stamp: float) -> None:
+        from guidance_service.wire import telemetry as tm
+
+        assert self.telemetry is not None
+        self.telemetry.publish_encounters(
+            tm.encounters_message(
+                self.cfg.vessel_id, stamp, st.replanning.encounters, time_base=self.cfg.clock.time_base
+            )
+        )
+
+    def _publish_own_track(self, stamp: float, rate_hz: float) -> None:
+        from guidance_service.wire import telemetry as tm
+
+        link = self.vessel
+        pose = link.pose
+        tel = self.cfg.telemetry
+        assert self.telemetry is not None and pose is not None
+        self.telemetry.publish_own_track(
+            tm.own_track_message(
+                self.cfg.vessel_id, stamp, pose.state, time_base=self.cfg.clock.time_base,
+                origin=link.origin, source=tel.own_track_source, radius_m=tel.own_radius_m,
+                report_interval_s=1.0 / rate_hz if rate_hz > 0 else 0.0,
+            )
+        )  # fmt: skip
 
     def _health(self, st: LoopState, stamp: float, wall: float) -> Health:
         from guidance_service.wire import telemetry as tm

@@ -51,6 +51,24 @@ class TrackTableParams:
         10.0, lo=0.0, hi=100000.0, unit="m", doc="jump check: position noise allowed on top of max_speed_mps"
     )
     max_tracks: int = field_spec(1000, lo=1, hi=1_000_000, doc="bound on the table size (too_many_tracks)")
+    max_tracks_per_source: int = field_spec(
+        500, lo=1, hi=1_000_000, doc="bound on the tracks of one source (source_quota)"
+    )
+    max_report_interval_s: float = field_spec(
+        180.0,
+        lo=0.0,
+        lo_open=True,
+        hi=3600.0,
+        unit="s",
+        doc="a claimed report_interval_s above this counts as this for expiry (AIS's slowest: 3 min)",
+    )
+    priority_horizon_s: float = field_spec(
+        120.0,
+        lo=0.0,
+        hi=3600.0,
+        unit="s",
+        doc="when full: tracks ranked by their closest approach to own ship within this horizon",
+    )
     own_ids: tuple[str, ...] = field_spec(
         (), doc="track identities of the own vessel (id, or 9-digit MMSI), filtered out (own_vessel)"
     )

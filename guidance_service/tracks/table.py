@@ -51,8 +51,9 @@ too_old                      ``now_s - timestamp_s`` above ``max_age_s`` or the 
 stale_update                 older than the stored report of that track (out of order)
 duplicate                    same timestamp as the stored report
 jump                         displacement > ``max_speed_mps * dt + jump_tolerance_m``
-too_many_tracks              a new track while ``max_tracks`` are stored and the least
-                             recently updated one has not expired
+too_many_tracks              a new track while ``max_tracks`` are stored, none has expired
+                             and none ranks below it (see "Capacity")
+source_quota                 the same within the ``max_tracks_per_source`` of its source
 queue_overflow               (counted by the ingest queue: payloads dropped before ingest)
 ===========================  ==============================================================
 
@@ -66,19 +67,33 @@ AIS "not available" sentinels (ITU-R M.1371), per field:
 * speed 102.3 kn: the velocity is unknown: rejected (``not_available_speed``).
 * latitude 91 / longitude 181: the position is unknown: rejected (``not_available_position``).
 
-The jump check compares a new report with the *stored* one of the same track (geodetic
-distance, equirectangular, when both carry latitude/longitude; else north/east); a rejected
-jump leaves the stored report in place.
+The jump check compares a new report with the *stored* one of the same track in one position
+representation: geodetic distance (equirectangular) when both carry latitude/longitude,
+north/east when neither does, and both mapped to north/east through the origin of
+:meth:`TrackTable.set_own` when they differ (without an origin a switch is a ``jump``); a
+rejected jump leaves the stored report in place.
+
+Capacity
+--------
+A new track when the table holds ``max_tracks`` (or its source ``max_tracks_per_source``) first
+takes the place of the least recently updated track if that one has expired; else it takes the
+place of the track (of its source, for the quota) that matters least, if that one matters less
+than the new one. What matters is the *threat distance*: the least distance to own ship (the
+state of :meth:`TrackTable.set_own`; the origin at rest before the first call) over the next
+``priority_horizon_s`` under constant velocity, ``min_{0<=tau<=H} |p_rel + v_rel tau|``. A far
+ghost therefore never displaces a near contact. The ranking is rebuilt at most once per second
+of ``now_s``.
 
 Expiry and prediction
 ---------------------
 A track expires ``clamp(expiry_multiple * interval, min_expiry_s, max_expiry_s)`` seconds after
-its report's timestamp, ``interval`` being its ``report_interval_s`` or
-``default_report_interval_s`` when 0. :meth:`TrackTable.obstacles_at` predicts every stored track
-to the planning time under constant velocity (thesis section 4.6): ``p(t) = p(t_k) + v (t - t_k)``
-with ``v = SOG (cos COG, sin COG)``; the position ``p(t_k)`` comes from latitude/longitude through
-the given origin when both exist (the geodetic position is authoritative across producers), else
-from ``north_m``/``east_m``. The radius is the track's ``radius_m`` or ``default_radius_m``.
+its report's timestamp, ``interval`` being its ``report_interval_s`` (at most
+``max_report_interval_s``, whatever the producer claims) or ``default_report_interval_s`` when 0.
+:meth:`TrackTable.obstacles_at` predicts every stored track to the planning time under constant
+velocity (thesis section 4.6): ``p(t) = p(t_k) + v (t - t_k)`` with ``v = SOG (cos COG, sin COG)``;
+the position ``p(t_k)`` comes from latitude/longitude through the given origin when both exist
+(the geodetic position is authoritative across producers), else from ``north_m``/``east_m``.
+The radius is the track's ``radius_m`` or ``default_radius_m``.
 """
 
 from __future__ import annotations
@@ -110,6 +125,7 @@ AIS_RATE_OF_TURN_NOT_AVAILABLE = -128.0
 _EARTH_RADIUS_M = 6371008.8
 _DEG = math.pi / 180.0
 _DETAIL_CHARS = 200
+_RANK_TTL_S = 1.0
 
 #: every reason the table counts (the codec's and its own), in the order of the docstring
 REASONS = (
@@ -140,6 +156,7 @@ REASONS = (
     "duplicate",
     "jump",
     "too_many_tracks",
+    "source_quota",
     "queue_overflow",
 )
 #: fields dropped (or fixed) with the track kept, counted in ``TrackTable.notices``
@@ -316,6 +333,11 @@ class TrackTable:
         self._order: list[str] | None = None
         self._next_expiry_s = math.inf
         self._counts: dict[str, int] = {}
+        self._per_source: dict[str, int] = {}
+        self._own_state = (0.0, 0.0, 0.0, 0.0)
+        self._own_origin: GeodeticOriginLike | None = None
+        self._rank: list[tuple[float, str]] = []
+        self._rank_t = -math.inf
         self._notices: dict[str, int] = {}
         self._recent: deque[Rejection] = deque(maxlen=p.recent_rejections)
         self._seq = 0
@@ -329,6 +351,8 @@ class TrackTable:
         self.expired = 0
         #: expired tracks removed to make room for a new one
         self.evicted = 0
+        #: live tracks displaced by a new one that matters more (see "Capacity")
+        self.displaced = 0
         #: ``now_s`` of the last accepted report (None before the first)
         self.last_accepted_s: float | None = None
 
@@ -376,8 +400,36 @@ class TrackTable:
     def clear(self) -> None:
         """Forget every track (counters are kept), e.g. when the vessel link's clock restarts."""
         self._entries.clear()
+        self._per_source.clear()
+        self._rank = []
         self._order = None
         self._next_expiry_s = math.inf
+
+    def set_own(
+        self,
+        north_m: float,
+        east_m: float,
+        velocity_north_mps: float = 0.0,
+        velocity_east_mps: float = 0.0,
+        origin: GeodeticOriginLike | None = None,
+    ) -> None:
+        """Own ship's local position and velocity (NED) and the local frame's origin, for the
+        capacity ranking and the jump check across representations (module docstring).
+        Non-finite values are ignored (the previous state is kept)."""
+        vals = (north_m, east_m, velocity_north_mps, velocity_east_mps)
+        if all(isinstance(v, int | float) and math.isfinite(v) for v in vals):
+            self._own_state = tuple(float(v) for v in vals)  # type: ignore[assignment]
+        if origin is not None:
+            self._own_origin = origin
+
+    def _remove(self, key: str) -> None:
+        e = self._entries.pop(key)
+        n = self._per_source.get(e.source, 0) - 1
+        if n > 0:
+            self._per_source[e.source] = n
+        else:
+            self._per_source.pop(e.source, None)
+        self._order = None
 
     # ------------------------------------------------------------------ rejections
 
@@ -510,7 +562,11 @@ class TrackTable:
             return self._reject(
                 "future_timestamp", f"timestamp {ts} > now {now_s} + {p.max_future_s}", key, now_s
             )
-        interval = t.report_interval_s if t.report_interval_s > 0.0 else p.default_report_interval_s
+        interval = (
+            min(t.report_interval_s, p.max_report_interval_s)
+            if t.report_interval_s > 0.0
+            else p.default_report_interval_s
+        )
         expiry = min(max(p.expiry_multiple * interval, p.min_expiry_s), p.max_expiry_s)
         age = now_s - ts
         if age > p.max_age_s or age > expiry:
@@ -547,17 +603,11 @@ class TrackTable:
                 return self._reject("stale_update", f"timestamp {ts} < stored {prev_ts}", key, now_s)
             if ts == prev_ts:
                 return self._reject("duplicate", f"timestamp {ts} already stored", key, now_s)
-            if lat is not None and lon is not None and e.lat is not None:
-                dlon = lon - e.lon
-                if dlon > 180.0:  # across the antimeridian
-                    dlon -= 360.0
-                elif dlon < -180.0:
-                    dlon += 360.0
-                dn = (lat - e.lat) * _DEG * _EARTH_RADIUS_M
-                de = dlon * _DEG * _EARTH_RADIUS_M * math.cos(0.5 * (lat + e.lat) * _DEG)
-                dist = math.hypot(dn, de)
-            else:
-                dist = math.hypot(north - e.north_m, east - e.east_m)
+            dist = self._jump_distance(e, lat, lon, north, east)
+            if dist is None:
+                return self._reject(
+                    "jump", "position representation changed and no origin to compare in", key, now_s
+                )
             allowed = p.max_speed_mps * (ts - prev_ts) + p.jump_tolerance_m
             if dist > allowed:
                 return self._reject(
@@ -565,12 +615,14 @@ class TrackTable:
                 )
             del entries[tkey]  # re-inserted below: dict order = least recently updated first
         else:
-            if len(entries) >= p.max_tracks and not self._evict_one(now_s):
-                return self._reject("too_many_tracks", f"{len(entries)} tracks stored", key, now_s)
+            why = self._make_room(source, self._threat_m(lat, lon, north, east, t, now_s), now_s)
+            if why is not None:
+                return self._reject(why[0], why[1], key, now_s)
             e = _Entry()
             e.updates = 0
             e.source = source
             e.identity = ident
+            self._per_source[source] = self._per_source.get(source, 0) + 1
             self._order = None
             self.inserted += 1
         cog = t.course_over_ground_deg
@@ -604,14 +656,112 @@ class TrackTable:
         self.last_accepted_s = now_s
         return True
 
+    def _ned(
+        self, lat: float | None, lon: float | None, north: float, east: float
+    ) -> tuple[float, float] | None:
+        """Local north/east of a position (lat/lon through the own origin); None without one."""
+        if lat is None or lon is None:
+            return north, east
+        if self._own_origin is None:
+            return None
+        return geodetic_to_ned(self._own_origin, lat, lon)
+
+    def _jump_distance(
+        self, e: _Entry, lat: float | None, lon: float | None, north: float, east: float
+    ) -> float | None:
+        """Distance from the stored report in one representation (module docstring)."""
+        if lat is not None and lon is not None and e.lat is not None:
+            dlon = lon - e.lon
+            if dlon > 180.0:  # across the antimeridian
+                dlon -= 360.0
+            elif dlon < -180.0:
+                dlon += 360.0
+            dn = (lat - e.lat) * _DEG * _EARTH_RADIUS_M
+            de = dlon * _DEG * _EARTH_RADIUS_M * math.cos(0.5 * (lat + e.lat) * _DEG)
+            return math.hypot(dn, de)
+        if lat is None and e.lat is None:
+            return math.hypot(north - e.north_m, east - e.east_m)
+        a = self._ned(lat, lon, north, east)
+        b = self._ned(e.lat, e.lon, e.north_m, e.east_m)
+        if a is None or b is None:
+            return None
+        return math.hypot(a[0] - b[0], a[1] - b[1])
+
+    def _threat(self, n: float, e: float, vn: float, ve: float) -> float:
+        """``min_{0<=tau<=H} |p_rel + v_rel tau|`` against own ship (module docstring, Capacity)."""
+        on, oe, ovn, ove = self._own_state
+        rn, re_ = n - on, e - oe
+        wn, we = vn - ovn, ve - ove
+        w2 = wn * wn + we * we
+        tau = 0.0 if w2 < 1e-12 else min(max(-(rn * wn + re_ * we) / w2, 0.0), self.params.priority_horizon_s)
+        return math.hypot(rn + wn * tau, re_ + we * tau)
+
+    def _threat_m(
+        self, lat: float | None, lon: float | None, north: float, east: float, t: TrackReport, now_s: float
+    ) -> float:
+        pos = self._ned(lat, lon, north, east)
+        if pos is None:
+            return math.inf
+        sog, cog = t.speed_over_ground_mps, t.course_over_ground_deg * _DEG
+        vn, ve = sog * math.cos(cog), sog * math.sin(cog)
+        dt = now_s - t.timestamp_s
+        return self._threat(pos[0] + vn * dt, pos[1] + ve * dt, vn, ve)
+
+    def _entry_threat(self, e: _Entry, now_s: float) -> float:
+        pos = self._ned(e.lat, e.lon, e.north_m, e.east_m)
+        if pos is None:
+            return math.inf
+        dt = now_s - e.timestamp_s
+        return self._threat(pos[0] + e.vn * dt, pos[1] + e.ve * dt, e.vn, e.ve)
+
+    def _make_room(self, source: str, threat_m: float, now_s: float) -> tuple[str, str] | None:
+        """Room for a new track of ``source`` (module docstring, Capacity); ``(reason, detail)`` if none."""
+        p = self.params
+        full = len(self._entries) >= p.max_tracks
+        over = self._per_source.get(source, 0) >= p.max_tracks_per_source
+        if not (full or over):
+            return None
+        if not over and self._evict_one(now_s):
+            return None
+        if now_s - self._rank_t > _RANK_TTL_S or not self._rank:
+            ranked = sorted(
+                ((self._entry_threat(e, now_s), k) for k, e in self._entries.items()), reverse=True
+            )
+            self._rank = ranked[::-1]  # nearest first: pop() takes the one that matters least
+            self._rank_t = now_s
+        rank = self._rank
+        skipped: list[tuple[float, str]] = []
+        victim = None
+        while rank:
+            d, k = rank[-1]
+            e = self._entries.get(k)
+            if e is None:
+                rank.pop()
+                continue
+            if d <= threat_m:
+                break
+            if over and e.source != source:
+                skipped.append(rank.pop())
+                continue
+            rank.pop()
+            victim = k
+            break
+        rank.extend(reversed(skipped))
+        if victim is None:
+            reason = "source_quota" if over else "too_many_tracks"
+            n = self._per_source.get(source, 0) if over else len(self._entries)
+            return reason, f"{n} tracks stored, none farther than {threat_m:.1f} m"
+        self._remove(victim)
+        self.displaced += 1
+        return None
+
     def _evict_one(self, now_s: float) -> bool:
         """Remove the least recently updated track if it has expired at ``now_s``."""
         k = next(iter(self._entries))
         e = self._entries[k]
         if now_s - e.timestamp_s <= e.expiry_s:
             return False
-        del self._entries[k]
-        self._order = None
+        self._remove(k)
         self.evicted += 1
         return True
 
@@ -624,7 +774,7 @@ class TrackTable:
             return ()
         gone = [k for k, e in self._entries.items() if now_s - e.timestamp_s > e.expiry_s]
         for k in gone:
-            del self._entries[k]
+            self._remove(k)
         if gone:
             self._order = None
             self.expired += len(gone)

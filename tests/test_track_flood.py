@@ -35,7 +35,8 @@ def test_under_100000_ghost_ids_at_1000_per_s_a_real_contact_6_m_ahead_is_an_enc
     for i in range(100_000):  # 1,000 ids per second of simulated time, each claiming a day's interval
         r = rng.uniform(2_000.0, 50_000.0)
         a = rng.uniform(0.0, 2.0 * math.pi)
-        ghost = report(f"g{i}", t, r * math.cos(a), r * math.sin(a), rng.uniform(0, 359), 5.0, interval_s=86400.0)
+        n, e = r * math.cos(a), r * math.sin(a)
+        ghost = report(f"g{i}", t, n, e, rng.uniform(0, 359), 5.0, interval_s=86400.0)
         table.ingest(ghost, t)
         t += 0.001
         assert len(table) <= table.params.max_tracks

@@ -78,6 +78,7 @@ TIERS: dict[str, str] = {
     "test_bound_ports": INTEGRATION,
     "test_demo": INTEGRATION,
     "test_follow": INTEGRATION,
+    "test_fuzz_daemon": INTEGRATION,
     "test_hostile_mavlink": INTEGRATION,
     "test_sil_params": INTEGRATION,
     "test_telemetry_zenoh": INTEGRATION,

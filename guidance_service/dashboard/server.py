@@ -37,6 +37,7 @@ from guidance_service.cli.common import OneLineArgumentParser
 from guidance_service.dashboard.figure import render_png
 from guidance_service.dashboard.http_server import (
     DEFAULT_HTTP,
+    HttpGuard,
     handler_class,
     http_server,
     load_static,
@@ -66,6 +67,7 @@ class DashboardServer:
         http_port: int = 8080,
         rate_hz: float = 10.0,
         clock: Callable[[], float] = time.monotonic,
+        guard: HttpGuard | None = None,
     ) -> None:
         if not (math.isfinite(rate_hz) and 0.1 <= rate_hz <= 100.0):
             raise ValueError(f"rate_hz must be in [0.1, 100], got {rate_hz}")
@@ -88,8 +90,9 @@ class DashboardServer:
         self.clients_served = 0
         self.last_tick_bytes = 0
         self.httpd: ThreadingHTTPServer | None = None
+        self.guard = guard if guard is not None else HttpGuard.for_bind(http_host or "127.0.0.1")
         if http_host is not None:  # None: no HTTP (the --snapshot mode)
-            self.httpd = http_server(http_host, http_port, handler_class(self))
+            self.httpd = http_server(http_host, http_port, handler_class(self, self.guard), self.guard)
 
     # ------------------------------------------------------------------ Zenoh
 
@@ -275,6 +278,22 @@ def build_parser() -> argparse.ArgumentParser:
         help="allow serving HTTP / listening for zenoh on a non-loopback interface",
     )
     p.add_argument(
+        "--allow-host",
+        action="append",
+        default=[],
+        metavar="NAME",
+        help="a host name the page may be reached by besides IP literals and localhost (repeatable)",
+    )
+    p.add_argument(
+        "--serve-snapshot",
+        choices=("auto", "on", "off"),
+        default="auto",
+        help="serve /snapshot.png (auto: only on a loopback bind)",
+    )
+    p.add_argument(
+        "--max-connections", type=int, default=32, metavar="N", help="HTTP connections at once (default 32)"
+    )
+    p.add_argument(
         "--rate-hz", type=float, default=10.0, metavar="HZ", help="page updates per second (default 10)"
     )
     p.add_argument(
@@ -345,6 +364,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         host, port = parse_http(args.http, args.allow_non_loopback)
         if not (math.isfinite(args.rate_hz) and 0.1 <= args.rate_hz <= 100.0):
             raise ValueError(f"--rate-hz must be in [0.1, 100], got {args.rate_hz:g}")
+        if not 1 <= args.max_connections <= 10_000:
+            raise ValueError(f"--max-connections must be in [1, 10000], got {args.max_connections}")
+        snap = {"auto": None, "on": True, "off": False}[args.serve_snapshot]
+        guard = HttpGuard.for_bind(
+            host, allowed_hosts=tuple(args.allow_host), snapshot=snap, max_connections=args.max_connections
+        )
         if not (math.isfinite(args.snapshot_after) and 0.0 <= args.snapshot_after <= 3600.0):
             raise ValueError(f"--snapshot-after must be in [0, 3600] s, got {args.snapshot_after:g}")
         if args.snapshot is not None and not args.snapshot.lower().endswith(".png"):
@@ -361,8 +386,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     try:
         server = DashboardServer(
-            params, http_host=None if args.snapshot else host, http_port=port, rate_hz=args.rate_hz
-        )
+            params, http_host=None if args.snapshot else host, http_port=port, rate_hz=args.rate_hz,
+            guard=guard,
+        )  # fmt: skip
     except OSError as exc:
         return _error(f"cannot serve HTTP on {args.http}: {exc.strerror or exc}", 1)
     try:

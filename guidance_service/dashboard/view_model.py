@@ -103,7 +103,10 @@ class DashboardParams:
         10.0, lo=0.0, lo_open=True, hi=86400.0, unit="s", doc="a vessel without state this long is lost"
     )
     vessel_drop_after_s: float = field_spec(
-        0.0, lo=0.0, hi=1e7, unit="s", doc="forget a vessel silent this long; 0 = never (shown as lost)"
+        300.0, lo=0.0, hi=1e7, unit="s", doc="forget a vessel silent this long; 0 = never (shown as lost)"
+    )
+    max_vessels: int = field_spec(
+        64, lo=1, hi=10_000, doc="vessels kept; telemetry of more new ones is rejected"
     )
     track_stale_after_s: float = field_spec(
         5.0, lo=0.0, lo_open=True, hi=3600.0, unit="s", doc="a track not reported this long is stale"
@@ -498,13 +501,16 @@ class DashboardModel:
 
     def ingest_message(self, msg: Message, now_s: float) -> bool:
         """Store a decoded ``VesselState``, ``Plan``, ``Encounters`` or ``Health`` received at
-        ``now_s`` (its ``vessel_id`` names the vessel). ``ValueError`` for another message type,
-        an empty vessel id or a non-finite ``now_s``."""
+        ``now_s`` (its ``vessel_id`` names the vessel); False (``too_many_vessels``) for a new
+        vessel while ``max_vessels`` are kept. ``ValueError`` for another message type, an empty
+        vessel id or a non-finite ``now_s``."""
         if not math.isfinite(now_s):
             raise ValueError(f"now_s must be finite, got {now_s}")
         vessel_id = getattr(msg, "vessel_id", "")
         if not vessel_id:
             raise ValueError(f"{type(msg).__name__} without vessel_id")
+        if vessel_id not in self.vessels and len(self.vessels) >= self.params.max_vessels:
+            return self._reject("too_many_vessels")
         if isinstance(msg, pb.VesselState):
             v = self._vessel(vessel_id, now_s)
             fields = state_fields(msg)

@@ -76,6 +76,7 @@ TIERS: dict[str, str] = {
     "test_track_table": UNIT,
     "test_wire": UNIT,
     "test_bound_ports": INTEGRATION,
+    "test_daemon_lifecycle": INTEGRATION,
     "test_dashboard_hardening": INTEGRATION,
     "test_demo": INTEGRATION,
     "test_follow": INTEGRATION,

@@ -7,7 +7,9 @@ the socket parts use loopback UDP.
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
 import socket
 import time
 from pathlib import Path
@@ -295,3 +297,60 @@ def test_udpin_at_its_cap_makes_room_for_a_signed_peer_over_an_unsigned_one():
 
 def test_the_example_key_file_mode_check_ignores_a_missing_file(tmp_path):
     assert key_file_problem(tmp_path / "nope") is None
+
+
+# ---- the real daemon process over loopback UDP -------------------------------------------
+
+
+def test_the_daemon_process_survives_hostile_vessel_frames_and_keeps_feeding_its_watchdog(tmp_path):
+    import signal
+    import subprocess
+    import sys
+
+    notify = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+    notify.bind(str(tmp_path / "notify"))
+    notify.settimeout(0.05)
+    vessel_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    vessel_sock.bind(("127.0.0.1", 0))
+    vessel_sock.settimeout(0.05)
+    port = vessel_sock.getsockname()[1]
+    env = dict(os.environ, NOTIFY_SOCKET=str(tmp_path / "notify"), WATCHDOG_USEC="400000")
+    cmd = [sys.executable, "-m", "guidance_service.daemon.main", "--config", "/dev/null",
+           "--mavlink", f"udpout:127.0.0.1:{port}"]  # fmt: skip
+    proc = subprocess.Popen(cmd, env=env, stderr=subprocess.PIPE, text=True)
+    mv = vessel()
+    hostile = [
+        mavlink.MAVLink_statustext_message(6, "water 12°C".encode()),
+        mavlink.MAVLink_statustext_message(4, b"\xff\xfe\x80"),
+        mavlink.MAVLink_home_position_message(0, 0, 0, math.nan, 0, 0, [1, 0, 0, 0], 0, 0, 0),
+        mavlink.MAVLink_gps_global_origin_message(91 * 10**7, 0, 0),
+        mavlink.MAVLink_attitude_message(1000, 0, 0, 0.5, 0, 0, 3e38),
+    ]
+    states: list[bytes] = []
+    try:
+        daemon_addr = None
+        deadline = time.monotonic() + 60.0  # planner kernels load from the cache first
+        rounds = 0
+        while time.monotonic() < deadline and rounds < 40:
+            with contextlib.suppress(TimeoutError):
+                states.append(notify.recv(64))
+            with contextlib.suppress(TimeoutError):
+                _data, daemon_addr = vessel_sock.recvfrom(4096)
+            if daemon_addr is not None:
+                rounds += 1
+                for m in [heartbeat(), *hostile]:
+                    vessel_sock.sendto(bytes(m.pack(mv)), daemon_addr)
+            assert proc.poll() is None, proc.stderr.read() if proc.stderr else ""
+        assert rounds == 40
+        proc.send_signal(signal.SIGTERM)
+        _out, err = proc.communicate(timeout=20.0)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+        notify.close()
+        vessel_sock.close()
+    assert proc.returncode == 0, err
+    assert "event=mavlink_rejected" in err and "reason=bad_field" in err
+    assert 'text="water 12\\u00b0C"' in err  # logfmt quotes with JSON escapes
+    assert states[0] == b"READY=1" and states.count(b"WATCHDOG=1") >= 2

@@ -16,7 +16,9 @@ exits with status 2; a link that cannot be opened exits with 1.
 Lifecycle: SIGTERM or SIGINT -> HOLD is commanded (when the daemon was commanding the vessel),
 the vessel is disarmed if ``control.disarm_on_exit``, the links are closed, exit status 0, all
 within ``timeouts.shutdown_s`` + the time to close the Zenoh session (under 2 s). With
-``mission.exit_when_complete`` the daemon also exits 0 once the last target is reached.
+``mission.exit_when_complete`` the daemon also exits 0 once the last target is reached, after the
+same HOLD/disarm. Under systemd (``Type=notify``) it reports ``READY=1`` once the links are open,
+``WATCHDOG=1`` from the main loop and ``STOPPING=1`` (:mod:`.systemd`).
 
 Logs: one line per event on stderr, always carrying the vessel id: ``logfmt``
 (``ts=... level=info vessel=cse1 event=plan k=3 wp_n=5.0 ...``) or ``json``.
@@ -37,7 +39,6 @@ import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
-from pathlib import Path
 from typing import TYPE_CHECKING, Any, TextIO
 
 from guidance_service import planners
@@ -257,6 +258,9 @@ class Daemon:
         self._phase = "idle"
         self._config_json = ""
         self._last_plan_key: tuple[int, int] | None = None
+        from guidance_service.daemon.systemd import Notifier
+
+        self.notifier = Notifier()
 
     @property
     def vessel(self) -> VesselLink:
@@ -360,9 +364,11 @@ class Daemon:
         cycle = self._first_cycle(loop.LoopParams.from_config(cfg))
         gc.collect()
         gc.freeze()  # the startup objects (numpy, scipy, zenoh, pymavlink) need no more scanning
+        self.notifier.ready()
         try:
-            if self._serve(stop, cycle):
-                self._shutdown(self.state)
+            stopped = self._serve(stop, cycle)
+            self.notifier.stopping()
+            self._shutdown(self.state, reason="signal" if stopped else "mission complete")
         except Exception as exc:
             self.log.emit("error", error=f"{type(exc).__name__}: {exc}")
             try:  # an internal error stops the vessel on purpose, not by the setpoint timeout
@@ -425,9 +431,10 @@ class Daemon:
         return _Cycle(params, due=dict.fromkeys(periods, -math.inf), periods=periods)
 
     def _serve(self, stop: threading.Event, cycle: _Cycle) -> bool:
-        """Iterate until ``stop`` (True: HOLD on the way out) or the mission completes with
-        ``mission.exit_when_complete`` (False)."""
+        """Iterate until ``stop`` (True) or the mission completes with
+        ``mission.exit_when_complete`` (False); the systemd watchdog is fed every iteration."""
         while not stop.is_set():
+            self.notifier.keepalive(time.monotonic())
             if self._iterate(cycle):
                 return False
         return True
@@ -720,7 +727,9 @@ class Daemon:
 
         link = self.vessel
         cfg = self.cfg
-        commanding = st.phase in (Phase.ENGAGING, Phase.FOLLOWING, Phase.STALE)
+        commanding = st.phase in (Phase.ENGAGING, Phase.FOLLOWING, Phase.STALE) or (
+            reason == "mission complete" and st.phase is Phase.ARRIVED
+        )
         if not link.heard:
             self.log.emit("stop", reason=reason, hold=False)
             return
@@ -765,8 +774,10 @@ class Daemon:
         path = self.cfg.logging.summary_file
         if not path:
             return
+        from guidance_service.daemon.mission_store import write_atomically
+
         try:
-            Path(path).write_text(json.dumps(run_summary(self, st), indent=1) + "\n", encoding="utf-8")
+            write_atomically(path, json.dumps(run_summary(self, st), indent=1) + "\n")
         except (OSError, ValueError, TypeError) as exc:
             self.log.emit("summary_error", level="error", error=str(exc))
 

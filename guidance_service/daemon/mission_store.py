@@ -89,11 +89,19 @@ def save_progress(path: str | Path, progress: Progress) -> None:
         "targets": progress.targets,
         "updated_unix_s": progress.updated_unix_s,
     }
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", dir=p.parent if str(p.parent) else ".")
+    write_atomically(p, json.dumps(data) + "\n")
+
+
+def write_atomically(path: str | Path, text: str) -> None:
+    """Write ``text`` to ``path`` so a crash leaves the old file or the new one, never a part:
+    a temporary file in the same directory, fsync'd, renamed over ``path``, then the directory
+    fsync'd (so the rename itself survives a power cut). ``OSError`` on failure."""
+    p = Path(path)
+    parent = p.parent if str(p.parent) else Path(".")
+    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", dir=parent)
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            json.dump(data, fh)
-            fh.write("\n")
+            fh.write(text)
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, p)
@@ -101,6 +109,11 @@ def save_progress(path: str | Path, progress: Progress) -> None:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         raise
+    dfd = os.open(parent, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    try:
+        os.fsync(dfd)
+    finally:
+        os.close(dfd)
 
 
 def resume_index(

@@ -109,3 +109,24 @@ def test_switching_between_lat_lon_and_north_east_cannot_bypass_the_jump_check()
     table.set_own(0.0, 0.0, origin=ORIGIN)
     assert table.ingest(report("ok", 10.0, 100.0, 0.0, latlon=True), 10.0)
     assert table.ingest(report("ok", 11.0, 101.0, 0.0), 11.0)  # the same place in the other form
+
+
+def test_the_ingest_queue_is_bounded_in_bytes_and_counts_what_it_drops():
+    from guidance_service.bus.subscribers import IngestQueue
+    from guidance_service.wire.codec import MAX_PAYLOAD_BYTES, encode_track, track_from_obstacle
+    from guidance_service.world import Obstacle
+
+    q = IngestQueue(20_000, max_bytes=8 * MAX_PAYLOAD_BYTES)
+    big = b"\x00" * MAX_PAYLOAD_BYTES  # the largest payload the queue takes
+    for i in range(20_000):  # 1.2 GiB offered
+        q.push(big, "application/protobuf", f"seaguide/tracks/ais/g{i}", float(i))
+        assert q.queued_bytes <= q.max_bytes
+    real = encode_track(track_from_obstacle(Obstacle("real", 6.0, 0.0, -1.0, 0.0, 2.0), timestamp_s=10.0,
+                                            source="ais", report_interval_s=1.0))  # fmt: skip
+    q.push(real, "application/protobuf", "seaguide/tracks/ais/real", 20_000.0)
+    queued = len(q)
+    assert queued <= 8 and q.dropped_overflow == 20_001 - queued
+    table = TrackTable()
+    assert q.drain(table, 10.0, max_items=100) == queued
+    assert "ais/real" in table and q.queued_bytes == 0 and len(q) == 0
+    assert table.counts["queue_overflow"] == q.dropped_overflow

@@ -1,7 +1,8 @@
 """Zenoh adapter of the track table: subscribe to ``<prefix>/**`` and queue raw samples.
 
 The Zenoh callback only appends ``(payload, encoding, key, receive time)`` to a bounded
-:class:`IngestQueue` (full: the oldest is dropped and counted, ``queue_overflow``; larger than
+:class:`IngestQueue` (full, by count or by payload bytes: the oldest are dropped and counted,
+``queue_overflow``; larger than
 :data:`~guidance_service.wire.codec.MAX_PAYLOAD_BYTES`: counted, ``too_large``, not queued). The
 planning thread drains at most ``max_items`` samples (and ``time_budget_s`` of CPU) per step
 through :func:`~guidance_service.wire.reports.read_report` into the
@@ -34,10 +35,15 @@ class IngestQueue:
     table. Counters: ``pushed``, ``dropped_overflow``, ``dropped_too_large``, ``drained``.
     """
 
-    def __init__(self, maxlen: int = 20000) -> None:
+    def __init__(self, maxlen: int = 20000, max_bytes: int | None = None) -> None:
         if isinstance(maxlen, bool) or not isinstance(maxlen, int) or maxlen < 1:
             raise ValueError(f"maxlen must be a positive integer, got {maxlen!r}")
+        if max_bytes is not None and (not isinstance(max_bytes, int) or max_bytes < MAX_PAYLOAD_BYTES):
+            raise ValueError(f"max_bytes must be an integer >= {MAX_PAYLOAD_BYTES}, got {max_bytes!r}")
         self.maxlen = maxlen
+        #: bound on the queued payload bytes (None: by count only)
+        self.max_bytes = max_bytes
+        self.queued_bytes = 0
         self._items: deque[QueueItem] = deque(maxlen=maxlen)
         self._lock = threading.Lock()
         self.pushed = 0
@@ -60,9 +66,15 @@ class IngestQueue:
             if len(payload) > MAX_PAYLOAD_BYTES:
                 self.dropped_too_large += 1
                 return
-            if len(self._items) == self.maxlen:
+            items = self._items
+            while items and (
+                len(items) == self.maxlen
+                or (self.max_bytes is not None and self.queued_bytes + len(payload) > self.max_bytes)
+            ):
+                self.queued_bytes -= len(items.popleft()[0])
                 self.dropped_overflow += 1
-            self._items.append((payload, encoding, key, received_s))
+            items.append((payload, encoding, key, received_s))
+            self.queued_bytes += len(payload)
 
     def drain(
         self,
@@ -87,14 +99,16 @@ class IngestQueue:
             table.count_rejection("too_large", now_s, n=too_large, detail=f"> {MAX_PAYLOAD_BYTES} bytes")
         items = self._items
         popleft = items.popleft
+        lock = self._lock
         ingest = table.ingest
         deadline = None if time_budget_s is None else clock() + time_budget_s
         n = 0
         while n < max_items:
-            try:
-                payload, encoding, key, _received = popleft()  # deque.popleft is thread-safe
-            except IndexError:
-                break
+            with lock:
+                if not items:
+                    break
+                payload, encoding, key, _received = popleft()
+                self.queued_bytes -= len(payload)
             ingest(read_report(payload, encoding), now_s, key)
             n += 1
             if deadline is not None and (n & 15) == 0 and clock() >= deadline:

@@ -276,13 +276,15 @@ class Daemon:
         if not (z.listen or z.connect):
             return
         from guidance_service.bus.publishers import TelemetryPublisher
-        from guidance_service.bus.subscribers import TrackSubscriber
+        from guidance_service.bus.subscribers import IngestQueue, TrackSubscriber
         from guidance_service.tracks.table import TrackTable
 
         self.session = z.open()
         t = self.cfg.tracks
         self.table = TrackTable(t)
-        self.subscriber = TrackSubscriber(self.session, prefix=t.key_prefix, maxlen=t.queue_capacity)
+        self.subscriber = TrackSubscriber(
+            self.session, prefix=t.key_prefix, table_queue=IngestQueue(t.queue_capacity, t.queue_max_bytes)
+        )
         tel = self.cfg.telemetry
         self.telemetry = TelemetryPublisher(
             self.session,

@@ -88,6 +88,13 @@ class TrackTableParams:
     queue_capacity: int = field_spec(
         20000, lo=1, hi=10_000_000, doc="ingest queue bound; the oldest payloads are dropped beyond it"
     )
+    queue_max_bytes: int = field_spec(
+        64 * 1024 * 1024,
+        lo=65536,
+        hi=1 << 34,
+        unit="B",
+        doc="ingest queue bound on the queued payload bytes; the oldest are dropped beyond it",
+    )
     drain_max_items: int = field_spec(
         1000, lo=1, hi=10_000_000, doc="payloads ingested per planning step at most"
     )

@@ -173,6 +173,33 @@ def cases() -> list[Case]:
             push(payload, enc, key, now)
         budget_queue.drain(budget_table, 500.0, max_items=1000, time_budget_s=0.002)
 
+    ghost_table = TrackTable(TrackTableParams(max_age_s=86400.0))
+    ghost_table.set_own(0.0, 0.0, 1.0, 0.0, ORIGIN)
+    rng = random.Random(3)
+    ghost_calls: list[list[tuple[bytes, str]]] = []
+    for c in range(18):  # 1000 new far ids per call, each claiming a day's report interval
+        call = []
+        for i in range(1000):
+            r, a = rng.uniform(2000.0, 50_000.0), rng.uniform(0.0, 2.0 * math.pi)
+            ob = Obstacle(f"g{c}_{i}", r * math.cos(a), r * math.sin(a), 3.0, -2.0, 2.0)
+            tr = track_from_obstacle(ob, timestamp_s=0.0, source="ais", report_interval_s=86400.0)
+            call.append((tr.SerializeToString(), f"seaguide/tracks/ais/g{c}_{i}"))
+        ghost_calls.append(call)
+    ghost_t = [1.0]
+
+    def ghost_flood() -> None:  # the table full (its source at quota): each ghost displaces one
+        call = ghost_calls.pop() if ghost_calls else ghost_calls_done[0]
+        ingest = ghost_table.ingest
+        t = ghost_t[0]
+        for payload, key in call:
+            ingest(read_report(payload, PB), t, key)
+            t += 0.001
+        ghost_t[0] = t
+
+    ghost_calls_done = [ghost_calls[0]]
+    for _ in range(2):
+        ghost_flood()  # fill the source's quota first
+
     t100 = _table_with(100, origin=False)
     t100g = _table_with(100, origin=True)
     t1000 = _table_with(1000, origin=False)
@@ -202,6 +229,14 @@ def cases() -> list[Case]:
         Case("reject 10,000 mixed junk payloads (per flood)", flood, number=1, repeat=7),
         Case("queue push + drain 1000 junk (one planning step)", queue_step, number=2, repeat=15),
         Case("drain under flood, time_budget_s = 2 ms (one step)", budget_step, number=5, repeat=15),
+        Case(
+            "ghost flood into a full table, far ids (per payload)",
+            ghost_flood,
+            number=1,
+            repeat=15,
+            unit_scale=1000,
+            target_us=40.0,
+        ),
         Case("obstacles_at, 100 tracks, NED", lambda: t100.obstacles_at(3.0), number=200),
         Case(
             "obstacles_at, 100 tracks, geodetic (cached)", lambda: t100g.obstacles_at(3.0, ORIGIN), number=200

@@ -354,3 +354,14 @@ def test_the_daemon_process_survives_hostile_vessel_frames_and_keeps_feeding_its
     assert "event=mavlink_rejected" in err and "reason=bad_field" in err
     assert 'text="water 12\\u00b0C"' in err  # logfmt quotes with JSON escapes
     assert states[0] == b"READY=1" and states.count(b"WATCHDOG=1") >= 2
+
+
+def test_a_mission_item_beyond_the_local_frame_bound_is_skipped_not_a_target():
+    from guidance_service.geodesy import GeodeticOrigin
+    from guidance_service.mavlink.mission import item_point
+
+    origin = GeodeticOrigin(63.4, 10.4, 0.0)
+    far = mavlink.MAVLink_mission_item_message(1, 191, 1, 1, 16, 0, 1, 0, 0, 0, 0, 1e30, 5.0, 0.0)
+    near = mavlink.MAVLink_mission_item_message(1, 191, 1, 1, 16, 0, 1, 0, 0, 0, 0, 12.0, 5.0, 0.0)
+    assert item_point(far, origin) is None
+    assert item_point(near, origin) == (12.0, 5.0)

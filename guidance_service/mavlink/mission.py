@@ -17,6 +17,7 @@ from typing import Any
 from guidance_service.autopilot.records import Target
 from guidance_service.geodesy import geodetic_to_ned
 from guidance_service.mavlink.dialect import mavlink
+from guidance_service.mavlink.inbound import MAX_LOCAL_M
 from guidance_service.mavlink.pose import GLOBAL_SCALE
 
 MAV_CMD_NAV_WAYPOINT = 16
@@ -113,7 +114,7 @@ class MissionDownload:
 
 def item_point(item: Any, origin: Any) -> tuple[float, float] | None:
     """NED ``(north, east)`` of a NAV_WAYPOINT item (MISSION_ITEM_INT or MISSION_ITEM); None for
-    other commands or unsupported frames."""
+    other commands, unsupported frames and positions off the globe or beyond ``MAX_LOCAL_M``."""
     if int(item.command) != MAV_CMD_NAV_WAYPOINT:
         return None
     frame = int(item.frame)
@@ -127,7 +128,8 @@ def item_point(item: Any, origin: Any) -> tuple[float, float] | None:
     if frame == MAV_FRAME_LOCAL_NED:
         n = item.x / LOCAL_SCALE if is_int else float(item.x)
         e = item.y / LOCAL_SCALE if is_int else float(item.y)
-        return (n, e) if math.isfinite(n) and math.isfinite(e) else None
+        ok = math.isfinite(n) and math.isfinite(e) and abs(n) <= MAX_LOCAL_M and abs(e) <= MAX_LOCAL_M
+        return (n, e) if ok else None
     return None
 
 

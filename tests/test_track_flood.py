@@ -130,3 +130,12 @@ def test_the_ingest_queue_is_bounded_in_bytes_and_counts_what_it_drops():
     assert q.drain(table, 10.0, max_items=100) == queued
     assert "ais/real" in table and q.queued_bytes == 0 and len(q) == 0
     assert table.counts["queue_overflow"] == q.dropped_overflow
+
+
+def test_set_own_with_non_finite_values_keeps_the_state_but_takes_the_origin():
+    table = TrackTable(TrackTableParams(max_tracks=1, max_tracks_per_source=1))
+    table.set_own(100.0, 0.0)
+    table.set_own(float("nan"), float("nan"), origin=ORIGIN)
+    assert table.ingest(report("a", 10.0, 0.0, 0.0, latlon=True), 10.0)  # 100 m from own ship
+    assert table.ingest(report("b", 10.0, 99.0, 0.0, latlon=True), 10.0)  # 1 m: displaces a
+    assert "ais/b" in table and "ais/a" not in table

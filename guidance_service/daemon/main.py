@@ -468,7 +468,10 @@ class Daemon:
 
         link = self.vessel
         pose = link.pose
-        if pose is None or self.table is None:
+        if self.table is None:
+            return
+        if pose is None:  # the origin alone (non-finite values keep the last own state)
+            self.table.set_own(math.nan, math.nan, origin=link.origin)
             return
         s = pose.state
         vn, ve = body_to_ned(s.surge_mps, s.sway_mps, s.heading_rad)

@@ -16,7 +16,9 @@ exits with status 2; a link that cannot be opened exits with 1.
 Lifecycle: SIGTERM or SIGINT -> HOLD is commanded (when the daemon was commanding the vessel),
 the vessel is disarmed if ``control.disarm_on_exit``, the links are closed, exit status 0, all
 within ``timeouts.shutdown_s`` + the time to close the Zenoh session (under 2 s). With
-``mission.exit_when_complete`` the daemon also exits 0 once the last target is reached.
+``mission.exit_when_complete`` the daemon also exits 0 once the last target is reached, after the
+same HOLD/disarm. Under systemd (``Type=notify``) it reports ``READY=1`` once the links are open,
+``WATCHDOG=1`` from the main loop and ``STOPPING=1`` (:mod:`.systemd`).
 
 Logs: one line per event on stderr, always carrying the vessel id: ``logfmt``
 (``ts=... level=info vessel=cse1 event=plan k=3 wp_n=5.0 ...``) or ``json``.
@@ -38,7 +40,6 @@ import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
-from pathlib import Path
 from typing import TYPE_CHECKING, Any, TextIO
 
 from guidance_service import planners
@@ -88,6 +89,7 @@ EVENT_LEVELS = {
     "plan_none": "warning",
     "leg_restart": "warning",
     "vessel_reboot": "warning",
+    "mavlink_rejected": "warning",
     "error": "error",
 }
 _PHASE_MODES = {
@@ -268,6 +270,9 @@ class Daemon:
             from guidance_service.daemon.lockstep import LockstepStats
 
             self.lockstep = LockstepStats()
+        from guidance_service.daemon.systemd import Notifier
+
+        self.notifier = Notifier()
 
     @property
     def vessel(self) -> VesselLink:
@@ -283,13 +288,15 @@ class Daemon:
         if not (z.listen or z.connect):
             return
         from guidance_service.bus.publishers import TelemetryPublisher
-        from guidance_service.bus.subscribers import TrackSubscriber
+        from guidance_service.bus.subscribers import IngestQueue, TrackSubscriber
         from guidance_service.tracks.table import TrackTable
 
         self.session = z.open()
         t = self.cfg.tracks
         self.table = TrackTable(t)
-        self.subscriber = TrackSubscriber(self.session, prefix=t.key_prefix, maxlen=t.queue_capacity)
+        self.subscriber = TrackSubscriber(
+            self.session, prefix=t.key_prefix, table_queue=IngestQueue(t.queue_capacity, t.queue_max_bytes)
+        )
         tel = self.cfg.telemetry
         self.telemetry = TelemetryPublisher(
             self.session,
@@ -379,9 +386,11 @@ class Daemon:
         cycle = self._first_cycle(loop.LoopParams.from_config(cfg))
         gc.collect()
         gc.freeze()  # the startup objects (numpy, scipy, zenoh, pymavlink) need no more scanning
+        self.notifier.ready()
         try:
-            if self._serve(stop, cycle):
-                self._shutdown(self.state)
+            stopped = self._serve(stop, cycle)
+            self.notifier.stopping()
+            self._shutdown(self.state, reason="signal" if stopped else "mission complete")
         except Exception as exc:
             self.log.emit("error", error=f"{type(exc).__name__}: {exc}")
             try:  # an internal error stops the vessel on purpose, not by the setpoint timeout
@@ -423,6 +432,8 @@ class Daemon:
             signing=self.vessel.signing,
             clock=cfg.clock.source,
         )
+        if self.vessel.key_file_warning:
+            self.log.emit("signing_key_permissions", level="warning", detail=self.vessel.key_file_warning)
 
     def _first_cycle(self, params: LoopParams) -> _Cycle:
         """The loop state before the first step (the config mission adopted) and the schedule."""
@@ -445,9 +456,10 @@ class Daemon:
         return _Cycle(params, due=dict.fromkeys(periods, -math.inf), periods=periods)
 
     def _serve(self, stop: threading.Event, cycle: _Cycle) -> bool:
-        """Iterate until ``stop`` (True: HOLD on the way out) or the mission completes with
-        ``mission.exit_when_complete`` (False)."""
+        """Iterate until ``stop`` (True) or the mission completes with
+        ``mission.exit_when_complete`` (False); the systemd watchdog is fed every iteration."""
         while not stop.is_set():
+            self.notifier.keepalive(time.monotonic())
             if self._iterate(cycle):
                 return False
         return True
@@ -465,6 +477,7 @@ class Daemon:
             self._adopt_vessel_mission(mission, now)
         stamp = self._stamp_now(now)
         if self.subscriber is not None and self.table is not None:
+            self._tell_table_own_ship()
             self.subscriber.drain(self.table, stamp, self.cfg.tracks.drain_max_items, time_budget_s=0.002)
             self.table.expire(stamp)
         self._maybe_step(cycle, wall, now, stamp)
@@ -506,8 +519,11 @@ class Daemon:
             if missing:
                 self.log.emit("lockstep_tracks_lost", level="warning", missing=missing,
                               expected=link.lockstep_tracks, source=c.lockstep_track_source)  # fmt: skip
+            self._tell_table_own_ship()
             self.subscriber.drain(self.table, stamp, 1 << 30)
             self.table.expire(stamp)
+        if self.ais_out is not None:  # before the step: the setpoint stays the last message sent
+            self.ais_out.tick(link, self.table, stamp, wall)
         cycle.next_tick = wall  # a step on every sample
         self._maybe_step(cycle, wall, now, stamp)
         self._publish(self.state, now, wall, cycle.due, cycle.periods)
@@ -518,6 +534,20 @@ class Daemon:
             link.send(answer_message(ms))
         stats.answers += 1
         return self._exit_when_complete(cycle, now, wall)
+    def _tell_table_own_ship(self) -> None:
+        """Own position, velocity and origin for the table's capacity ranking and jump check."""
+        from guidance_service.frames import body_to_ned
+
+        link = self.vessel
+        pose = link.pose
+        if self.table is None:
+            return
+        if pose is None:  # the origin alone (non-finite values keep the last own state)
+            self.table.set_own(math.nan, math.nan, origin=link.origin)
+            return
+        s = pose.state
+        vn, ve = body_to_ned(s.surge_mps, s.sway_mps, s.heading_rad)
+        self.table.set_own(s.north_m, s.east_m, vn, ve, link.origin)
 
     def _read_link(self, wall: float) -> None:
         """Read everything, send the heartbeat and requests; log the link's notes."""
@@ -636,17 +666,11 @@ class Daemon:
     def _publish(
         self, st: LoopState, now: float, wall: float, due: dict[str, float], rates: dict[str, float]
     ) -> None:
+        """Publish every telemetry topic that is due (``rates`` Hz, ``due`` wall time); a builder
+        that refuses a value (NaN) is logged as ``telemetry_error``, never raised."""
         if self.telemetry is None:
             return
-        from guidance_service.wire import telemetry as tm
-
-        cfg = self.cfg
-        link = self.vessel
-        vid = cfg.vessel_id
-        tb = cfg.clock.time_base
         stamp = self._stamp_now(now)
-        pose = link.pose
-        origin = link.origin
 
         def ready(topic: str) -> bool:
             r = rates[topic]
@@ -656,63 +680,90 @@ class Daemon:
             return True
 
         try:
-            if pose is not None and ready("state"):
-                sp = None
-                mode = "none"
-                tk = st.tracking
-                if tk.setpoint is not None:
-                    s = tk.setpoint
-                    sp = tm.SetpointValues(
-                        s.north_m,
-                        s.east_m,
-                        s.heading_rad,
-                        s.velocity_north_mps,
-                        s.velocity_east_mps,
-                        s.yaw_rate_rps,
-                    )
-                    mode = "position_velocity"
-                elif tk.thrust is not None:
-                    x, y, n = tk.thrust.tau
-                    sp = tm.SetpointValues(surge_force_n=x, sway_force_n=y, yaw_moment_nm=n)
-                    mode = "thrust"
-                self.telemetry.publish_state(
-                    tm.state_message(
-                        vid, stamp, pose.state, time_base=tb, origin=origin,
-                        path_parameter=st.path_parameter, path_parameter_rate_per_s=tk.sigma_dot,
-                        segment_index=st.segment_index, guidance_mode=_PHASE_MODES[str(st.phase)],
-                        autopilot_custom_mode=link.custom_mode, armed=link.armed, setpoint_mode=mode,
-                        setpoint=sp,
-                    )
-                )  # fmt: skip
-            g = st.tracking.guidance
-            if g is not None:
-                key = (len(g.waypoints), st.segment_index)
-                if key != self._last_plan_key or ready("plan"):
-                    self._last_plan_key = key
-                    self.telemetry.publish_plan(
-                        tm.plan_message(
-                            vid, stamp, g, planner=cfg.guidance.method, sigma=st.tracking.sigma,
-                            target_reached=str(st.phase) == "arrived", time_base=tb,
-                        )
-                    )  # fmt: skip
+            if self.vessel.pose is not None and ready("state"):
+                self._publish_state(st, stamp)
+            self._publish_plan(st, stamp, ready)
             if ready("encounters"):
-                self.telemetry.publish_encounters(
-                    tm.encounters_message(vid, stamp, st.replanning.encounters, time_base=tb)
-                )
+                self._publish_encounters(st, stamp)
             if ready("health"):
                 health = self._health(st, stamp, wall)
                 self._last_health = health
                 self.telemetry.publish_health(health)
-            if pose is not None and ready("own_track"):
-                self.telemetry.publish_own_track(
-                    tm.own_track_message(
-                        vid, stamp, pose.state, time_base=tb, origin=origin,
-                        source=cfg.telemetry.own_track_source, radius_m=cfg.telemetry.own_radius_m,
-                        report_interval_s=1.0 / rates["own_track"] if rates["own_track"] > 0 else 0.0,
-                    )
-                )  # fmt: skip
+            if self.vessel.pose is not None and ready("own_track"):
+                self._publish_own_track(stamp, rates["own_track"])
         except ValueError as exc:  # a builder refused a value (NaN): report, never crash
             self.log.emit("telemetry_error", level="warning", error=str(exc))
+
+    def _publish_state(self, st: LoopState, stamp: float) -> None:
+        from guidance_service.wire import telemetry as tm
+
+        link = self.vessel
+        pose = link.pose
+        assert self.telemetry is not None and pose is not None
+        sp = None
+        mode = "none"
+        tk = st.tracking
+        if tk.setpoint is not None:
+            s = tk.setpoint
+            sp = tm.SetpointValues(
+                s.north_m, s.east_m, s.heading_rad, s.velocity_north_mps, s.velocity_east_mps, s.yaw_rate_rps
+            )
+            mode = "position_velocity"
+        elif tk.thrust is not None:
+            x, y, n = tk.thrust.tau
+            sp = tm.SetpointValues(surge_force_n=x, sway_force_n=y, yaw_moment_nm=n)
+            mode = "thrust"
+        self.telemetry.publish_state(
+            tm.state_message(
+                self.cfg.vessel_id, stamp, pose.state, time_base=self.cfg.clock.time_base,
+                origin=link.origin, path_parameter=st.path_parameter,
+                path_parameter_rate_per_s=tk.sigma_dot, segment_index=st.segment_index,
+                guidance_mode=_PHASE_MODES[str(st.phase)], autopilot_custom_mode=link.custom_mode,
+                armed=link.armed, setpoint_mode=mode, setpoint=sp,
+            )
+        )  # fmt: skip
+
+    def _publish_plan(self, st: LoopState, stamp: float, ready: Callable[[str], bool]) -> None:
+        """The plan when its waypoints or segment changed, else at its rate."""
+        from guidance_service.wire import telemetry as tm
+
+        g = st.tracking.guidance
+        if g is None or self.telemetry is None:
+            return
+        key = (len(g.waypoints), st.segment_index)
+        if key != self._last_plan_key or ready("plan"):
+            self._last_plan_key = key
+            self.telemetry.publish_plan(
+                tm.plan_message(
+                    self.cfg.vessel_id, stamp, g, planner=self.cfg.guidance.method, sigma=st.tracking.sigma,
+                    target_reached=str(st.phase) == "arrived", time_base=self.cfg.clock.time_base,
+                )
+            )  # fmt: skip
+
+    def _publish_encounters(self, st: LoopState, stamp: float) -> None:
+        from guidance_service.wire import telemetry as tm
+
+        assert self.telemetry is not None
+        self.telemetry.publish_encounters(
+            tm.encounters_message(
+                self.cfg.vessel_id, stamp, st.replanning.encounters, time_base=self.cfg.clock.time_base
+            )
+        )
+
+    def _publish_own_track(self, stamp: float, rate_hz: float) -> None:
+        from guidance_service.wire import telemetry as tm
+
+        link = self.vessel
+        pose = link.pose
+        tel = self.cfg.telemetry
+        assert self.telemetry is not None and pose is not None
+        self.telemetry.publish_own_track(
+            tm.own_track_message(
+                self.cfg.vessel_id, stamp, pose.state, time_base=self.cfg.clock.time_base,
+                origin=link.origin, source=tel.own_track_source, radius_m=tel.own_radius_m,
+                report_interval_s=1.0 / rate_hz if rate_hz > 0 else 0.0,
+            )
+        )  # fmt: skip
 
     def _health(self, st: LoopState, stamp: float, wall: float) -> Health:
         from guidance_service.wire import telemetry as tm
@@ -757,7 +808,9 @@ class Daemon:
 
         link = self.vessel
         cfg = self.cfg
-        commanding = st.phase in (Phase.ENGAGING, Phase.FOLLOWING, Phase.STALE)
+        commanding = st.phase in (Phase.ENGAGING, Phase.FOLLOWING, Phase.STALE) or (
+            reason == "mission complete" and st.phase is Phase.ARRIVED
+        )
         if not link.heard:
             self.log.emit("stop", reason=reason, hold=False)
             return
@@ -802,8 +855,10 @@ class Daemon:
         path = self.cfg.logging.summary_file
         if not path:
             return
+        from guidance_service.daemon.mission_store import write_atomically
+
         try:
-            Path(path).write_text(json.dumps(run_summary(self, st), indent=1) + "\n", encoding="utf-8")
+            write_atomically(path, json.dumps(run_summary(self, st), indent=1) + "\n")
         except (OSError, ValueError, TypeError) as exc:
             self.log.emit("summary_error", level="error", error=str(exc))
 

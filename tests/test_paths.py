@@ -377,12 +377,67 @@ def test_fallback_when_the_solver_fails(monkeypatch, behaviour, reason):
         sol.x = {"nan": np.full(3, np.nan), "none": None, "bad": np.full(3, -1.0)}[behaviour]
         return sol
 
-    monkeypatch.setattr(optimal.qpsolvers, "solve_problem", fake)
-    path, fallbacks = Path.from_waypoints(ZIGZAG, LONGITUDINAL)
-    assert fallbacks == len(ZIGZAG) - 2
-    res = plan_segment(path.segments[0], ZIGZAG[1], ZIGZAG[2], LONGITUDINAL)
-    assert not res.used_qp and reason in res.fallback_reason
-    assert_c3_joints(path)
+    def fake_daqp(H, f, A, bupper, blower, sense):
+        if behaviour == "raise":
+            raise RuntimeError("boom")
+        x = {"nan": np.full(3, np.nan), "none": np.zeros(3), "bad": np.full(3, -1.0)}[behaviour]
+        return x, 0.0, -1 if behaviour == "none" else 1, {}
+
+    monkeypatch.setattr(optimal.qpsolvers, "solve_problem", fake)  # quadprog goes through qpsolvers
+    monkeypatch.setattr(optimal.daqp, "solve", fake_daqp)  # daqp is called directly
+    for solver in ("daqp", "quadprog"):
+        params = dataclasses.replace(LONGITUDINAL, qp_solver=solver)
+        path, fallbacks = Path.from_waypoints(ZIGZAG, params)
+        assert fallbacks == len(ZIGZAG) - 2
+        res = plan_segment(path.segments[0], ZIGZAG[1], ZIGZAG[2], params)
+        assert not res.used_qp and reason in res.fallback_reason
+        assert_c3_joints(path)
+
+
+def _oracle_segment(prev, start, end, params):
+    """The segment through ``qpsolvers.solve_problem`` (the former production path): control points
+    and the reason it fell back, or None."""
+    qp = build_segment_qp(prev.points, start, end, params)
+    if qp.infeasible_reason is not None:
+        return qp.points, qp.infeasible_reason
+    sol = qpsolvers.solve_problem(qp.problem, solver=params.qp_solver)
+    if not sol.found or sol.x is None:
+        return qp.points, "infeasible"
+    viol = float(np.max(qp.problem.G @ sol.x - qp.problem.h))
+    if not np.isfinite(sol.x).all() or viol > params.qp_tol_m:
+        return qp.points, "violates"
+    return qp.control_points(sol.x), None
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    wps=waypoint_sequences(),
+    end=st.tuples(st.floats(-3.0, 3.0), st.floats(-3.0, 3.0)),
+    mode=st.sampled_from(["longitudinal", "lateral"]),
+)
+def test_direct_daqp_call_equals_the_qpsolvers_path(wps, end, mode):
+    """The daqp fast path (constant bound and sense arrays, no qpsolvers) gives the segment the
+    ``qpsolvers.solve_problem`` path gives, to 1e-9 m, and falls back in the same cases."""
+    params = dataclasses.replace(DEFAULT, qp_mode=mode)
+    path, _ = Path.from_waypoints(wps, params)
+    prev, start = path.segments[-1], path.end_point
+    end = (start[0] + end[0], start[1] + end[1])
+    if math.dist(start, end) < params.min_leg_m:
+        return
+    fast = plan_segment(prev, start, end, params)
+    points, reason = _oracle_segment(prev, start, end, params)
+    assert fast.used_qp == (reason is None), (fast.fallback_reason, reason)
+    assert flat(fast.curve.points) == pytest.approx(flat(points), abs=1e-9, rel=0.0)
+    z, why = solve_segment_qp(build_segment_qp(prev.points, start, end, params), params)
+    assert (z is None) == (reason is not None), (why, reason)
+
+
+def test_daqp_bound_and_sense_arrays_are_not_modified_by_solves():
+    saved = {k: (optimal._DAQP_LOWER[k].copy(), optimal._DAQP_SENSE[k].copy()) for k in optimal._DAQP_LOWER}
+    for mode in ("longitudinal", "lateral"):
+        Path.from_waypoints(ZIGZAG, dataclasses.replace(DEFAULT, qp_mode=mode))
+    for k, (lower, sense) in saved.items():
+        assert np.array_equal(lower, optimal._DAQP_LOWER[k]) and np.array_equal(sense, optimal._DAQP_SENSE[k])
 
 
 # --- Path ------------------------------------------------------------------------------------------

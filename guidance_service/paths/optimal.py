@@ -94,6 +94,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from math import comb
 
+import daqp
 import numpy as np
 import qpsolvers
 
@@ -172,6 +173,12 @@ _G_LAT = np.array(
 
 _G_LONG_ROWS = tuple(tuple(float(v) for v in row) for row in _G_LONG)
 _G_LAT_ROWS = tuple(tuple(float(v) for v in row) for row in _G_LAT)
+
+# daqp's own form of ``G x <= h``: ``blower <= G x <= h`` with ``blower = -1e30`` and every row an
+# inequality (sense 0), the arrays qpsolvers' daqp interface builds per call, built once here
+# (daqp reads them and does not write them: tests/test_paths.py checks this).
+_DAQP_LOWER = {id(g): np.full(g.shape[0], -1e30) for g in (_G_LONG, _G_LAT)}
+_DAQP_SENSE = {id(g): np.zeros(g.shape[0], dtype=np.intc) for g in (_G_LONG, _G_LAT)}
 
 
 # max_i (G_i . x - h_i) for the two G above, written out. Against the generic
@@ -287,8 +294,8 @@ def segment_energy(points: Sequence[Point]) -> float:
 
 
 def _setup(prev: Sequence[Point], start: Point, end: Point, params: PathParams) -> tuple:
-    """The fields of :class:`SegmentQp` (in order), then ``cos psi, sin psi``: :func:`build_segment_qp`
-    without the dataclass, for :func:`optimal_segment`."""
+    """The fields of :class:`SegmentQp` (in order; the problem as its ``(q, G, h)``), then
+    ``cos psi, sin psi``: :func:`build_segment_qp` without the dataclasses, for :func:`optimal_segment`."""
     # check_join, c3_join (5.33), leg_length and approach_offsets (5.34), written out (the same
     # operations); the helpers themselves run only to raise their errors
     if len(prev) != N_POINTS:
@@ -363,7 +370,7 @@ def _setup(prev: Sequence[Point], start: Point, end: Point, params: PathParams) 
                 0.0,
             )
         )
-        problem = qpsolvers.Problem(QP_P, qh[:3], _G_LONG, qh[3:])
+        g = _G_LONG
         rows = _G_LONG_ROWS
     elif mode == "lateral":
         sign = -1.0 if l3 < 0.0 else 1.0
@@ -377,33 +384,50 @@ def _setup(prev: Sequence[Point], start: Point, end: Point, params: PathParams) 
                 *h,
             )
         )
-        problem = qpsolvers.Problem(QP_P, qh[:3], _G_LAT, qh[3:])
+        g = _G_LAT
         rows = _G_LAT_ROWS
         if d6 < eps:
             reason = f"infeasible: Q_1' only {d6:.3g} m past the waypoint < curvature_eps_m={eps} (5.41)"
     else:
         raise ValueError(f"unknown qp_mode {mode!r}")
-    return problem, mode, pts, psi, length, sign, along, lateral, rows, h, reason, c, s
+    return (qh[:3], g, qh[3:]), mode, pts, psi, length, sign, along, lateral, rows, h, reason, c, s
 
 
 def build_segment_qp(prev: Sequence[Point], start: Point, end: Point, params: PathParams) -> SegmentQp:
     """Set up the QP (5.42) for the segment ``start -> end`` after the segment ``prev``."""
-    return SegmentQp(*_setup(prev, start, end, params)[:11])
+    (q, g, h_arr), *rest = _setup(prev, start, end, params)[:11]
+    return SegmentQp(qpsolvers.Problem(QP_P, q, g, h_arr), *rest)
+
+
+def _solve_qp(q: np.ndarray, g: np.ndarray, h: np.ndarray, solver: str) -> tuple[np.ndarray | None, bool]:
+    """``min 1/2 z^T QP_P z + q^T z  s.t.  g z <= h``: ``(z, found)``; exceptions propagate.
+
+    daqp is called directly with its constant bound and sense arrays (the call qpsolvers makes,
+    without its per-call checks and conversions: the same solver input, the same bits out); any
+    other back end goes through ``qpsolvers.solve_problem``.
+    """
+    if solver == "daqp":
+        lower, sense = _DAQP_LOWER.get(id(g)), _DAQP_SENSE.get(id(g))
+        if lower is None or sense is None:  # a G other than the two above
+            lower, sense = np.full(g.shape[0], -1e30), np.zeros(g.shape[0], dtype=np.intc)
+        x, _, exitflag, _ = daqp.solve(QP_P, q, g, h, lower, sense)
+        return (x, True) if exitflag > 0 else (None, False)
+    sol = qpsolvers.solve_problem(qpsolvers.Problem(QP_P, q, g, h), solver=solver)
+    return sol.x, bool(sol.found)
 
 
 def _solve(
-    problem: qpsolvers.Problem,
+    qp: tuple[np.ndarray, np.ndarray, np.ndarray],
     rows: tuple[tuple[float, float, float], ...],
     bounds: tuple[float, ...],
     params: PathParams,
 ) -> tuple[np.ndarray | None, str | None]:
-    """:func:`solve_segment_qp` of a feasible-looking QP given by its parts."""
+    """:func:`solve_segment_qp` of a feasible-looking QP given by its parts ``(q, G, h)``."""
     try:
-        sol = qpsolvers.solve_problem(problem, solver=params.qp_solver)
+        x, found = _solve_qp(*qp, params.qp_solver)
     except Exception as exc:  # any back-end failure becomes a counted fallback
         return None, f"solver error: {type(exc).__name__}: {exc}"
-    x = sol.x
-    if not sol.found or x is None:
+    if not found or x is None:
         return None, "infeasible (no solution found)"
     if x.shape != (3,):
         return None, f"solution has shape {x.shape}, expected (3,)"
@@ -425,7 +449,8 @@ def solve_segment_qp(qp: SegmentQp, params: PathParams) -> tuple[np.ndarray | No
     """Solve ``qp`` with ``params.qp_solver``: ``(z, None)``, or ``(None, reason)`` on failure."""
     if qp.infeasible_reason is not None:
         return None, qp.infeasible_reason
-    return _solve(qp.problem, qp.rows, qp.bounds, params)
+    pr = qp.problem
+    return _solve((pr.q, pr.G, pr.h), qp.rows, qp.bounds, params)
 
 
 def optimal_segment(
@@ -441,10 +466,10 @@ def optimal_segment(
     The curve is built by ``curve`` (``BezierCurve``, or ``bezier.curve7_from_floats`` when
     ``prev`` holds Python floats: a segment's points).
     """
-    problem, mode, pts, _, _, sign, along, lateral, rows, h, reason, c, s = _setup(prev, start, end, params)
+    qp, mode, pts, _, _, sign, along, lateral, rows, h, reason, c, s = _setup(prev, start, end, params)
     z = None
     if reason is None:
-        z, reason = _solve(problem, rows, h, params)
+        z, reason = _solve(qp, rows, h, params)
     if z is None:
         return SegmentResult(curve(pts), False, reason, params.qp_solver)
     # SegmentQp.control_points (frames.body_to_ned with the same cos/sin), written out

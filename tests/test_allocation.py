@@ -11,6 +11,7 @@ import qpsolvers
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from guidance_service.allocation import qp as qp_module
 from guidance_service.allocation.configuration import TUNNEL_ANGLE_RAD, build_configuration, tau_from_forces
 from guidance_service.allocation.qp import (
     QpAllocator,
@@ -290,6 +291,7 @@ def test_qp_falls_back_to_clipped_pinv_when_the_solver_fails(monkeypatch) -> Non
         raise RuntimeError("solver exploded")
 
     monkeypatch.setattr(qpsolvers, "solve_problem", broken)
+    monkeypatch.setattr(qp_module.daqp, "solve", broken)
     res = QP.allocate((10.0, 0.5, 0.2))
     assert res.fallback and res.solver == "pinv-fallback" and res.saturated
     assert res.forces_n == PINV.allocate((10.0, 0.5, 0.2)).forces_n
@@ -305,7 +307,52 @@ def test_qp_falls_back_when_the_solver_finds_nothing(monkeypatch) -> None:
         x = None
 
     monkeypatch.setattr(qpsolvers, "solve_problem", lambda *a, **k: NotFound())
+    monkeypatch.setattr(qp_module.daqp, "solve", lambda *a, **k: (np.zeros(a[1].size), 0.0, -1, {}))
     assert QP.allocate((0.0, 0.0, 1.7)).fallback
+    assert QpAllocator(params=QpAllocatorParams(solver="quadprog")).allocate((0.0, 0.0, 1.7)).fallback
+
+
+def _oracle_allocate(alloc: QpAllocator, tau) -> tuple[tuple[float, ...], str]:
+    """:meth:`QpAllocator.allocate` with its QPs solved through ``qpsolvers.solve_problem`` (the
+    former production path): the forces and the solver label."""
+    t = np.array(tau, dtype=float)
+    p = alloc.params
+    kw = {"primal_tol": p.primal_tol} if p.solver == "daqp" else {}
+    f = None
+    label = f"qp:{p.solver}"
+    if float((alloc._ams_a @ t + alloc._ams_b).max()) <= p.feasibility_tol:
+        h = alloc._h1 - alloc._gb1 @ t
+        if h.min() >= 0.0:
+            f, label = alloc._b_pinv @ t, "qp:min-norm"
+        else:
+            sol = qpsolvers.solve_problem(
+                qpsolvers.Problem(alloc._p1, alloc._q1, alloc._g1, h), solver=p.solver, **kw
+            )
+            if sol.found:
+                f = alloc._b_pinv @ t + alloc._null @ sol.x
+    if f is None:
+        label = f"qp:{p.solver}+slack"
+        prob = qpsolvers.Problem(alloc._p2, alloc._q2 @ t, alloc._g2, alloc._h2)
+        f = qpsolvers.solve_problem(prob, solver=p.solver, **kw).x
+    return alloc.config.clip_forces(f.tolist())[0], label
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    tau=st.tuples(st.floats(-12.0, 12.0), st.floats(-6.0, 6.0), st.floats(-3.0, 3.0)),
+    solver=st.sampled_from(["daqp", "quadprog"]),
+)
+def test_direct_daqp_call_equals_the_qpsolvers_path(tau, solver):
+    """The allocator's daqp fast path (constant bound and sense arrays, no qpsolvers) gives the
+    forces of the ``qpsolvers.solve_problem`` path to 1e-9 N, through the same stage."""
+    alloc = QP if solver == "daqp" else QUADPROG
+    res = alloc.allocate(tau)
+    forces, label = _oracle_allocate(alloc, tau)
+    assert res.solver == label
+    np.testing.assert_allclose(res.forces_n, forces, rtol=0.0, atol=1e-9)
+
+
+QUADPROG = QpAllocator(params=QpAllocatorParams(solver="quadprog"))
 
 
 def test_solver_does_not_modify_the_allocators_arrays() -> None:

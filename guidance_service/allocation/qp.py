@@ -49,6 +49,7 @@ import contextlib
 import math
 from dataclasses import dataclass, field
 
+import daqp
 import numpy as np
 import qpsolvers
 from scipy.optimize import linprog
@@ -192,6 +193,10 @@ class QpAllocator:
     _q2: np.ndarray = field(init=False, repr=False)  # q = _q2 @ tau
     _g2: np.ndarray = field(init=False, repr=False)
     _h2: np.ndarray = field(init=False, repr=False)
+    _lower1: np.ndarray = field(init=False, repr=False)  # daqp's blower and sense of stage 1
+    _sense1: np.ndarray = field(init=False, repr=False)
+    _lower2: np.ndarray = field(init=False, repr=False)  # and of stage 2
+    _sense2: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         p = self.params
@@ -229,6 +234,10 @@ class QpAllocator:
             "_q2": _frozen(-2.0 * B.T @ W),
             "_g2": _solver_array(G),
             "_h2": _solver_array(h),
+            "_lower1": np.full(int(keep.sum()), -1e30),
+            "_sense1": np.zeros(int(keep.sum()), dtype=np.intc),
+            "_lower2": np.full(G.shape[0], -1e30),
+            "_sense2": np.zeros(G.shape[0], dtype=np.intc),
         }
         for name, value in setters.items():
             object.__setattr__(self, name, value)
@@ -242,16 +251,25 @@ class QpAllocator:
             return None
         return float(np.max(self._ams_a @ np.array(check_tau(tau)) + self._ams_b))
 
-    def _solve(self, problem: qpsolvers.Problem) -> np.ndarray | None:
+    def _solve(
+        self, p: np.ndarray, q: np.ndarray, g: np.ndarray, h: np.ndarray, lower: np.ndarray, sense: np.ndarray
+    ) -> np.ndarray | None:
+        """``min 1/2 x^T p x + q^T x  s.t.  g x <= h``, or None if the solver fails.
+
+        daqp is called directly with the constant ``lower`` (-1e30) and ``sense`` (all
+        inequalities) arrays: the input qpsolvers' daqp interface builds per call, without its
+        checks and conversions (the same bits out). Other back ends go through qpsolvers.
+        """
         try:
             if self.params.solver == "daqp":
-                sol = qpsolvers.solve_problem(problem, solver="daqp", primal_tol=self.params.primal_tol)
+                x, _, exitflag, _ = daqp.solve(p, q, g, h, lower, sense, primal_tol=self.params.primal_tol)
+                found = exitflag > 0
             else:
-                sol = qpsolvers.solve_problem(problem, solver=self.params.solver)
+                sol = qpsolvers.solve_problem(qpsolvers.Problem(p, q, g, h), solver=self.params.solver)
+                x, found = sol.x, sol.found
         except Exception:  # a solver error must not take the vessel down: fall back
             return None
-        x = sol.x
-        if not sol.found or x is None or not np.isfinite(x).all():
+        if not found or x is None or not np.isfinite(x).all():
             return None
         return x
 
@@ -265,7 +283,7 @@ class QpAllocator:
             return f0, False  # z = 0 is feasible, hence optimal
         if self._null.shape[1] == 0:
             return None, False
-        z = self._solve(qpsolvers.Problem(self._p1, self._q1, self._g1, h))
+        z = self._solve(self._p1, self._q1, self._g1, h, self._lower1, self._sense1)
         if z is None:
             return None, True
         return f0 + self._null @ z, True
@@ -285,7 +303,7 @@ class QpAllocator:
         saturated = f is None
         if f is None:
             solver = f"qp:{name}+slack"
-            f = self._solve(qpsolvers.Problem(self._p2, self._q2 @ t, self._g2, self._h2))
+            f = self._solve(self._p2, self._q2 @ t, self._g2, self._h2, self._lower2, self._sense2)
             if f is None:
                 return self._pinv.allocate((X, Y, N), solver="pinv-fallback", fallback=True)
         # remove solver-tolerance excursions outside the circles (|f| <= F_max exactly)

@@ -3,12 +3,18 @@
 Targets: controller step <= 20 us; controller + QP allocation <= 60 us; ``guidance-sim follow``
 on the default 6-waypoint path >= 150x real time at 100 Hz, i.e. <= 6,667 us of wall time per
 simulated second (the ``follow run`` case reports us per simulated second).
+
+In-situ column: the control steps of a ``guidance-sim run`` of ``bench_planning``'s 50-obstacle
+scene (stream function), replayed with the planning steps between them (:mod:`benchmarks.insitu`);
+the stages in situ are those of each recorded step timed one after the other, the note gives the
+same stages repeated hot on the recorded inputs.
 """
 
 from __future__ import annotations
 
 import math
 
+from benchmarks import insitu
 from benchmarks.harness import Case
 from guidance_service.allocation.qp import QpAllocator
 from guidance_service.control.backstepping import assign_speed, control_law
@@ -16,6 +22,19 @@ from guidance_service.control.params import ControllerParams
 from guidance_service.models.cse1 import CSE1_MODEL, VesselState
 from guidance_service.sim.closed_loop import FollowParams, closed_loop_step, initial_state_on_path, run_follow
 from guidance_service.sim.follow import DEFAULT_WAYPOINTS, build_path
+
+
+def _stages(*names: str) -> tuple[float, str]:
+    f = insitu.figures(50, "sf")
+    total = sum(f.stages_insitu_us[n] for n in names)
+    hot = sum(f.stages_hot_us[n] for n in names)
+    return total, f"recorded steps hot {hot:,.1f} us"
+
+
+def _loop() -> tuple[float, str]:
+    f = insitu.figures(50, "sf")
+    parts = ", ".join(f"{k} {v:,.1f}" for k, v in f.stages_insitu_us.items())
+    return f.control_insitu_us, f"recorded steps hot {f.control_hot_us:,.1f} us; in situ: {parts} us"
 
 
 def cases() -> list[Case]:
@@ -54,16 +73,30 @@ def cases() -> list[Case]:
 
     assert math.isfinite(sim_s) and sim_s > 0.0
     return [
-        Case("control law (6.13) only", control_law_only, number=20000, repeat=15),
+        Case(
+            "control law (6.13) only",
+            control_law_only,
+            number=20000,
+            repeat=15,
+            insitu=lambda: _stages("speed + control law"),
+        ),
         Case(
             "controller step: path sample + v_s + law",
             controller_step,
             number=20000,
             repeat=15,
             target_us=20.0,
+            insitu=lambda: _stages("path sample", "speed + control law"),
         ),
-        Case("controller + QP allocation", controller_and_allocation, number=5000, repeat=15, target_us=60.0),
-        Case("closed-loop step (ctrl + QP + RK4)", loop_step, number=5000, repeat=15),
+        Case(
+            "controller + QP allocation",
+            controller_and_allocation,
+            number=5000,
+            repeat=15,
+            target_us=60.0,
+            insitu=lambda: _stages("path sample", "speed + control law", "QP allocation"),
+        ),
+        Case("closed-loop step (ctrl + QP + RK4)", loop_step, number=5000, repeat=15, insitu=_loop),
         Case(
             "follow run, default path (per sim second)",
             follow_run,

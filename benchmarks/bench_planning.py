@@ -3,7 +3,11 @@
 :func:`guidance_service.guidance.stepwise.plan_next` from a state with one planned leg, own
 ship heading south towards (-8, 0), a head-on vessel ahead and N - 1 other moving obstacles
 (radius 0.5 m, fixed seed) spread over a square that grows with N (about one per 9 m^2).
-Targets of issue 3: median <= 250 us with 50 obstacles, <= 1.5 ms with 1,000.
+Targets of issue 3: median <= 250 us with 50 obstacles, <= 1.5 ms with 1,000, checked on the
+in-situ column: the planning steps of a ``guidance-sim run`` of the same scene (own ship (8, 0) ->
+(-8, 0), same obstacles moving on) replayed with the control steps between them
+(:mod:`benchmarks.insitu`); its note gives the run's own median (``planner_step_median_us`` of
+report.json, which must agree with the in-situ column within 20 %) and the recorded calls hot.
 
 ``breakdown`` cases time the stages of that step one by one, each on its own (so with warm
 caches: inside the whole step every stage is slower, and the stages add up to less than the
@@ -16,6 +20,7 @@ from __future__ import annotations
 import math
 import random
 
+from benchmarks import insitu
 from benchmarks.harness import Case
 from guidance_service.encounters.assessment import assess_indexed
 from guidance_service.guidance import stepwise
@@ -52,7 +57,24 @@ def _case(method: str, n: int, target_us: float) -> Case:
     def run() -> object:
         return stepwise.plan_next(first, params, _WS, 0.0, own, 0.2, obstacles)
 
-    return Case(f"{method} plan step, {n} obstacles", run, number=20, repeat=51, target_us=target_us)
+    return Case(
+        f"{method} plan step, {n} obstacles",
+        run,
+        number=20,
+        repeat=51,
+        target_us=target_us,
+        insitu=lambda: _insitu(method, n),
+    )
+
+
+def _insitu(method: str, n: int) -> tuple[float, str]:
+    f = insitu.figures(n, method)
+    agree = f.plan_run_us / f.plan_insitu_us
+    flag = "ok" if abs(agree - 1.0) <= 0.2 else "MISS"
+    return f.plan_insitu_us, (
+        f"run {f.plan_run_us:,.0f} us ({agree:.2f}x in situ, {flag}); recorded calls hot "
+        f"{f.plan_hot_us:,.0f} us; {f.n_plans} steps"
+    )
 
 
 def _breakdown(method: str, n: int) -> list[Case]:

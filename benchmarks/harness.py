@@ -16,6 +16,9 @@ class Case:
     ``target_us`` is the issue's target (<=), shown beside the figure. ``baseline`` names
     another case in the same module: the table then shows ``baseline / this`` as a ratio.
     ``unit_scale`` divides the per-call time (e.g. a call that runs 1000 steps reports per step).
+    ``insitu`` gives the in-situ figure of the same call (us) and a note (``benchmarks.insitu``:
+    the calls of a recorded closed-loop run replayed with the work between them); the target is
+    then checked on it.
     """
 
     name: str
@@ -27,6 +30,7 @@ class Case:
     min_ratio: float | None = None
     unit_scale: float = 1.0
     note: str = ""
+    insitu: Callable[[], tuple[float, str]] | None = None
 
 
 @dataclass(frozen=True)
@@ -34,6 +38,8 @@ class Result:
     case: Case
     median_us: float
     p90_us: float
+    insitu_us: float | None = None
+    insitu_note: str = ""
 
 
 def run_case(case: Case) -> Result:
@@ -45,4 +51,6 @@ def run_case(case: Case) -> Result:
             case.func()
         per_call.append((time.perf_counter() - t0) / case.number / case.unit_scale * 1e6)
     per_call.sort()
-    return Result(case, statistics.median(per_call), per_call[int(0.9 * (len(per_call) - 1))])
+    insitu_us, note = case.insitu() if case.insitu is not None else (None, "")
+    p90 = per_call[int(0.9 * (len(per_call) - 1))]
+    return Result(case, statistics.median(per_call), p90, insitu_us, note)

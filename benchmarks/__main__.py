@@ -60,7 +60,8 @@ def main(argv: list[str]) -> int:
             failed += ok == "MISS"
             insitu = _fmt_us(res.insitu_us) if res.insitu_us is not None else ""
             label = f"{name[6:]}: {case.name}"
-            rows.append((label, _fmt_us(res.median_us), insitu, target, ratio, ok, res.insitu_note))
+            hot = _fmt_us(res.median_us) if case.timed else ""
+            rows.append((label, hot, insitu, target, ratio, ok, res.insitu_note))
             print(f"  {label:<58} {rows[-1][1]:>12} {insitu:>12}", file=sys.stderr, flush=True)
     w = max((len(r[0]) for r in rows), default=10)
     print(f"\n{'benchmark':<{w}}  {'hot':>12}  {'in situ':>12}  {'target':<14}  {'ratio':<30}  status  note")

@@ -31,6 +31,7 @@ class Case:
     unit_scale: float = 1.0
     note: str = ""
     insitu: Callable[[], tuple[float, str]] | None = None
+    timed: bool = True  # False: ``func`` is not timed (a figure measured elsewhere, ``insitu`` only)
 
 
 @dataclass(frozen=True)
@@ -43,6 +44,10 @@ class Result:
 
 
 def run_case(case: Case) -> Result:
+    if not case.timed:
+        assert case.insitu is not None
+        value, note = case.insitu()
+        return Result(case, float("nan"), float("nan"), value, note)
     case.func()  # warm-up
     per_call = []
     for _ in range(case.repeat):

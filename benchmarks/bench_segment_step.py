@@ -4,14 +4,18 @@ arrival-time derivatives (inputs of ``bench_planning``'s breakdown, nf and sf, 5
 Stage budgets that got the whole step under issue 3's 250 us (no issue target of their own, so
 none is shown): QP segment (``plan_segment`` with a previous segment) ~25 us, path append
 (``Path.append``) ~4 us. The QP segment is also split into its parts:
-the QP set-up, the solve through ``qpsolvers`` (daqp), and the bare ``qpsolvers.solve_problem``
-call (the floor of the solve). ``remaining_time_s`` evaluates ``Path.first_derivative`` 8 times.
+the QP set-up, the solve (daqp called directly, ``paths.optimal``), the bare ``daqp.solve`` call
+(the floor of the solve) and, for comparison, the same QP through ``qpsolvers.solve_problem``
+(the former path: its per-call checks and conversions). ``remaining_time_s`` evaluates
+``Path.first_derivative`` 8 times.
 """
 
 from __future__ import annotations
 
 import math
 
+import daqp
+import numpy as np
 import qpsolvers
 
 from benchmarks.bench_planning import _START, _TARGET, _WS, _scene
@@ -35,6 +39,8 @@ def _cases(method: str, n: int) -> list[Case]:
     seg = plan_segment(prev, start, end, pp)
     assert seg.used_qp, seg.fallback_reason
     qp = build_segment_qp(prev.points, start, end, pp)
+    pr = qp.problem
+    lower, sense = np.full(pr.G.shape[0], -1e30), np.zeros(pr.G.shape[0], dtype=np.intc)
     derivative = path.first_derivative
     sigmas = [0.2 + (i + 0.5) * 0.1 for i in range(8)]
     tag = f"{method} {n}"
@@ -46,8 +52,9 @@ def _cases(method: str, n: int) -> list[Case]:
             3000,
         ),
         Case(f"{tag}: QP solve (solve_segment_qp)", lambda: solve_segment_qp(qp, pp), 3000),
+        Case(f"{tag}: bare daqp.solve", lambda: daqp.solve(pr.P, pr.q, pr.G, pr.h, lower, sense), 3000),
         Case(
-            f"{tag}: bare qpsolvers.solve_problem",
+            f"{tag}: qpsolvers.solve_problem (former path)",
             lambda: qpsolvers.solve_problem(qp.problem, solver=pp.qp_solver),
             3000,
         ),

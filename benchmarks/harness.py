@@ -18,7 +18,8 @@ class Case:
     ``unit_scale`` divides the per-call time (e.g. a call that runs 1000 steps reports per step).
     ``insitu`` gives the in-situ figure of the same call (us) and a note (``benchmarks.insitu``:
     the calls of a recorded closed-loop run replayed with the work between them); the target is
-    then checked on it.
+    then checked on it, and both figures are the thread's CPU time (preemption on a shared machine
+    left out), not wall time.
     """
 
     name: str
@@ -49,12 +50,14 @@ def run_case(case: Case) -> Result:
         value, note = case.insitu()
         return Result(case, float("nan"), float("nan"), value, note)
     case.func()  # warm-up
+    # with an in-situ column both are the thread's CPU time (benchmarks.insitu), else wall time
+    clock = time.thread_time if case.insitu is not None else time.perf_counter
     per_call = []
     for _ in range(case.repeat):
-        t0 = time.perf_counter()
+        t0 = clock()
         for _ in range(case.number):
             case.func()
-        per_call.append((time.perf_counter() - t0) / case.number / case.unit_scale * 1e6)
+        per_call.append((clock() - t0) / case.number / case.unit_scale * 1e6)
     per_call.sort()
     insitu_us, note = case.insitu() if case.insitu is not None else (None, "")
     p90 = per_call[int(0.9 * (len(per_call) - 1))]

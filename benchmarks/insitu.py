@@ -64,6 +64,7 @@ class Recording:
     plans: tuple[tuple, ...]
     controls: tuple[tuple[tuple, ...], ...]
     run_step_us: tuple[float, ...]
+    scenario: Scenario
 
 
 @cache
@@ -82,13 +83,14 @@ def record(n: int, method: str) -> Recording:
         controls[-1].append(args)
         return closed_loop_step(*args)
 
+    scenario = scene_scenario(n)
     stepwise.plan_next, scenario_run.closed_loop_step = plan_rec, step_rec
     try:
-        run = scenario_run.run_scenario(scene_scenario(n), method)
+        run = scenario_run.run_scenario(scenario, method)
     finally:
         stepwise.plan_next, scenario_run.closed_loop_step = plan_next, closed_loop_step
     # controls[0] is empty (the first plan comes before any control step)
-    return Recording(tuple(plans), tuple(tuple(c) for c in controls[1:]), run.planner_step_us)
+    return Recording(tuple(plans), tuple(tuple(c) for c in controls[1:]), run.planner_step_us, scenario)
 
 
 def _hot(f: Callable[[], object], number: int) -> float:
@@ -126,7 +128,8 @@ def replay(rec: Recording, passes: int = 2, number: int = 20) -> dict[str, list[
     """Samples (us): the recording replayed ``passes`` times, hot and in situ interleaved.
 
     Per leg (a planning step and the control steps after it): the planning step timed in situ
-    (after the previous leg's control steps), then hot (``number`` repetitions); the leg's
+    (after the previous leg's control steps and, as in the run, the obstacles at that time taken
+    from the scenario), then hot (``number`` repetitions); the leg's
     control steps timed in situ; then a few of them hot. With many short legs only every k-th
     leg gets hot repetitions, so that most in-situ calls follow real work, not a hot loop.
     """
@@ -140,6 +143,7 @@ def replay(rec: Recording, passes: int = 2, number: int = 20) -> dict[str, list[
     every_leg = max(1, len(rec.plans) // 40)
     for _ in range(passes):
         for i, (args, ctrl) in enumerate(zip(rec.plans, rec.controls, strict=True)):
+            rec.scenario.obstacles_at(args[3])  # run_scenario's work just before plan_next
             t0 = clock()
             plan_next(*args)
             out["plan_insitu"].append((clock() - t0) * 1e6)

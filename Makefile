@@ -38,7 +38,7 @@ test-fast: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(PY) -m pytest -n 2 -q -m "unit or integration"
 
-## Benchmarks: prints a table of medians.
+## Benchmarks: prints a table of medians, hot and in situ (docs/performance.md).
 bench: $(STAMP)
 	$(PY) -m benchmarks
 

@@ -3,7 +3,10 @@
 A scenario is run once through :func:`guidance_service.sim.scenario_run.run_scenario` (what
 ``guidance-sim run`` does) while the arguments of every ``stepwise.plan_next`` call and of every
 control step (``closed_loop_step``) are recorded, together with the run's own planner step times
-(``planner_step_us``, the figure ``report.json`` reports as ``planner_step_median_us``). Then:
+(``planner_step_us``, the figure ``report.json`` reports as ``planner_step_median_us``, here taken
+with the thread's CPU time instead of ``time.perf_counter``: on a shared machine a wall-clock
+figure of a millisecond call includes preemption, 13x the CPU time at 1,000 obstacles and a load
+average of 15). Then:
 
 * **hot**: each recorded call alone, repeated back to back (data and code stay in cache);
 * **in situ**: the recording replayed in order, every control step between two planning steps
@@ -86,7 +89,7 @@ def record(n: int, method: str) -> Recording:
     scenario = scene_scenario(n)
     stepwise.plan_next, scenario_run.closed_loop_step = plan_rec, step_rec
     try:
-        run = scenario_run.run_scenario(scenario, method)
+        run = scenario_run.run_scenario(scenario, method, clock=time.thread_time)
     finally:
         stepwise.plan_next, scenario_run.closed_loop_step = plan_next, closed_loop_step
     # controls[0] is empty (the first plan comes before any control step)

@@ -204,3 +204,60 @@ def figures(n: int, method: str, passes: int = 2) -> Figures:
         len(rec.plans),
         sum(len(c) for c in rec.controls),
     )
+
+
+def scene_toml(n: int, duration_s: float = 150.0) -> str:
+    """The scene of :func:`scene_scenario` as a scenario file for ``guidance-sim run``."""
+    lines = [
+        f'name = "bench_{n}"',
+        f"duration_s = {duration_s!r}",
+        "[own]",
+        f"start_m = [{_START[0]!r}, {_START[1]!r}]",
+        "heading_deg = 180.0",
+        f"target_m = [{_TARGET[0]!r}, {_TARGET[1]!r}]",
+        "speed_mps = 0.2",
+    ]
+    for o in scene_obstacles(n):
+        lines += [
+            "[[obstacles]]",
+            f'id = "{o.id}"',
+            f"position_m = [{o.position_m[0]!r}, {o.position_m[1]!r}]",
+            f"velocity_mps = [{o.velocity_mps[0]!r}, {o.velocity_mps[1]!r}]",
+            f"radius_m = {o.radius_m!r}",
+        ]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str]) -> int:
+    """``python -m benchmarks.insitu N METHOD``: ``guidance-sim run`` of the scene (a child process,
+    the real command) next to the replay's in-situ figure of the same scene."""
+    import json
+    import shutil
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    n, method = int(argv[0]), argv[1]
+    with tempfile.TemporaryDirectory(prefix="insitu_") as tmp:
+        scen = Path(tmp) / f"bench_{n}.toml"
+        scen.write_text(scene_toml(n), encoding="utf-8")
+        exe = shutil.which("guidance-sim") or str(Path(sys.executable).with_name("guidance-sim"))
+        cmd = [exe, "run", str(scen), "--method", method, "--no-plots", "--quiet", "--out", tmp]
+        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+        runs = json.loads((Path(tmp) / "report.json").read_text(encoding="utf-8"))
+    runs = runs if isinstance(runs, list) else runs.get("runs", [runs])
+    report_us = float(runs[0]["planner_step_median_us"])
+    f = figures(n, method)
+    print(
+        f"{method} {n} obstacles: report.json planner_step_median_us {report_us:,.1f} us (wall); "
+        f"replay in situ {f.plan_insitu_us:,.1f} us, hot {f.plan_hot_us:,.1f} us (CPU); "
+        f"ratio {report_us / f.plan_insitu_us:.2f}"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    import sys
+
+    raise SystemExit(main(sys.argv[1:]))

@@ -244,8 +244,12 @@ def main(argv: list[str]) -> int:
         scen.write_text(scene_toml(n), encoding="utf-8")
         exe = shutil.which("guidance-sim") or str(Path(sys.executable).with_name("guidance-sim"))
         cmd = [exe, "run", str(scen), "--method", method, "--no-plots", "--quiet", "--out", tmp]
-        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
-        runs = json.loads((Path(tmp) / "report.json").read_text(encoding="utf-8"))
+        # exit status 1 only says a run collided or did not arrive: the report is written anyway
+        done = subprocess.run(cmd, stdout=subprocess.DEVNULL, check=False)
+        report = Path(tmp) / "report.json"
+        if not report.exists():
+            raise SystemExit(f"guidance-sim run exited {done.returncode} without a report.json")
+        runs = json.loads(report.read_text(encoding="utf-8"))
     runs = runs if isinstance(runs, list) else runs.get("runs", [runs])
     report_us = float(runs[0]["planner_step_median_us"])
     f = figures(n, method)

@@ -9,7 +9,7 @@ Tables: ``[mavlink]`` (endpoints, ids, signing), ``[origin]`` (geodetic origin o
 frame, :class:`~guidance_service.geodesy.GeodeticOrigin`), ``[sim]`` (speedup, plant/control
 rates, start pose, scenario), ``[autopilot]`` (failsafe and setpoint limits),
 ``[station_keeping]`` (the onboard DP controller, see :mod:`sil_vessel.station_keeping`),
-``[telemetry]`` (default stream rates), ``[zenoh]``
+``[telemetry]`` (default stream rates), ``[battery]`` (the simulated battery), ``[zenoh]``
 (:class:`~guidance_service.bus.session.ZenohParams`, shared with ``guidance-service``)
 and ``[traffic]`` (:class:`~sil_vessel.traffic.TrafficParams`, the simulated AIS-like tracks).
 """
@@ -28,6 +28,10 @@ from guidance_service.mavlink.endpoint import check_connection_string
 from guidance_service.params.load import read_toml
 from guidance_service.params.schema import ParamError, field_spec, from_mapping
 from sil_vessel.traffic import TrafficParams
+
+#: the largest setpoint failsafe timeout (``FS_TIMEOUT``) [s]: a vessel left without setpoints
+#: for longer than this must hold station, whatever a PARAM_SET asks
+FS_TIMEOUT_MAX_S = 10.0
 
 
 def parse_speedup(value: Any) -> float:
@@ -125,17 +129,45 @@ class AutopilotConfig:
 
     initial_mode: str = field_spec("MANUAL", choices=("MANUAL", "HOLD", "GUIDED"), doc="mode at boot")
     setpoint_timeout_s: float = field_spec(
-        1.0, lo=0.01, hi=600.0, unit="s (sim)", doc="armed without a valid setpoint this long -> HOLD"
-    )
+        1.0, lo=0.01, hi=FS_TIMEOUT_MAX_S, unit="s (sim)",
+        doc="armed in GUIDED/MANUAL without a valid setpoint this long -> HOLD",
+    )  # fmt: skip
     max_setpoint_distance_m: float = field_spec(
-        10000.0, lo=0.0, lo_open=True, unit="m", doc="|x|, |y| of a position setpoint beyond this: rejected"
-    )
+        10000.0, lo=0.0, lo_open=True, hi=100000.0, unit="m",
+        doc="|x|, |y| of a position setpoint beyond this: rejected",
+    )  # fmt: skip
     max_setpoint_speed_mps: float = field_spec(
-        5.0, lo=0.0, lo_open=True, unit="m/s", doc="|(vx, vy)| of a velocity setpoint beyond this: rejected"
-    )
+        5.0, lo=0.0, lo_open=True, hi=20.0, unit="m/s",
+        doc="|(vx, vy)| of a velocity setpoint beyond this: rejected",
+    )  # fmt: skip
     max_setpoint_yaw_rate_rps: float = field_spec(
-        3.0, lo=0.0, lo_open=True, unit="rad/s", doc="|yaw_rate| of a setpoint beyond this: rejected"
+        3.0, lo=0.0, lo_open=True, hi=10.0, unit="rad/s", doc="|yaw_rate| of a setpoint beyond this: rejected"
     )
+    waypoint_radius_m: float = field_spec(
+        2.0, lo=0.1, hi=1000.0, unit="m",
+        doc="AUTO/RTL/goto: a waypoint is reached within this distance (ArduPilot WP_RADIUS)",
+    )  # fmt: skip
+
+
+@dataclass(frozen=True, slots=True)
+class BatteryConfig:
+    """``[battery]``: the simulated battery (BATTERY_STATUS, SYS_STATUS): a linear discharge model.
+
+    Power ``P = idle_power_w + power_per_newton_w * sum_i |f_i|`` (f_i the rectangular thrust
+    components); remaining ``1 - E_used / capacity_wh``; voltage linear from full to empty.
+    """
+
+    capacity_wh: float = field_spec(100.0, lo=0.0, lo_open=True, hi=1e6, unit="W h", doc="usable energy")
+    voltage_full_v: float = field_spec(12.6, lo=0.0, lo_open=True, hi=1000.0, unit="V", doc="at 100 %")
+    voltage_empty_v: float = field_spec(10.5, lo=0.0, lo_open=True, hi=1000.0, unit="V", doc="at 0 %")
+    idle_power_w: float = field_spec(5.0, lo=0.0, hi=1e5, unit="W", doc="drawn whatever the thrust")
+    power_per_newton_w: float = field_spec(
+        10.0, lo=0.0, hi=1e5, unit="W/N", doc="drawn per newton of rectangular thrust"
+    )
+
+    def validate(self) -> None:
+        if self.voltage_empty_v >= self.voltage_full_v:
+            raise ParamError("voltage_empty_v", f"must be below voltage_full_v ({self.voltage_full_v})")
 
 
 @dataclass(frozen=True, slots=True)
@@ -179,6 +211,14 @@ class TelemetryConfig:
     counters_hz: float = field_spec(
         0.2, lo=0.0, hi=100.0, unit="Hz", doc="NAMED_VALUE_INT rejection counters (one message per counter)"
     )
+    gps_raw_int_hz: float = field_spec(5.0, lo=0.0, hi=100.0, unit="Hz", doc="GPS_RAW_INT (3D fix)")
+    battery_status_hz: float = field_spec(1.0, lo=0.0, hi=100.0, unit="Hz", doc="BATTERY_STATUS")
+    extended_sys_state_hz: float = field_spec(
+        1.0, lo=0.0, hi=100.0, unit="Hz", doc="EXTENDED_SYS_STATE (landed state ON_GROUND: afloat)"
+    )
+    autopilot_version_hz: float = field_spec(
+        0.0, lo=0.0, hi=100.0, unit="Hz", doc="AUTOPILOT_VERSION (normally requested, not streamed)"
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -191,6 +231,7 @@ class SilConfig:
     autopilot: AutopilotConfig = field_spec(AutopilotConfig())
     station_keeping: StationKeepingConfig = field_spec(StationKeepingConfig())
     telemetry: TelemetryConfig = field_spec(TelemetryConfig())
+    battery: BatteryConfig = field_spec(BatteryConfig())
     zenoh: ZenohParams = field_spec(ZenohParams())
     traffic: TrafficParams = field_spec(TrafficParams())
 

@@ -21,6 +21,25 @@ PARAM_REQUEST_LIST / PARAM_REQUEST_READ / PARAM_SET are served from the paramete
 autopilot limits, failsafe deadline and station keeper are rebuilt at once (the next step uses
 them).
 
+AUTO follows the uploaded mission (items 1..n, in order from the current one) and RTL drives to
+home (the start position), both with the station keeper (:func:`~sil_vessel.station_keeping.
+reference_toward`); an item within ``waypoint_radius_m`` is reached (MISSION_ITEM_REACHED to
+every link, "Reached waypoint #n"), and after the last one the vessel switches to HOLD
+("Mission Complete"), as ArduPilot Rover with ``MIS_DONE_BEHAVE = 0``. ``MAV_CMD_MISSION_START``
+(param1: first item, 0 = the current one) enters AUTO; without a mission it is FAILED.
+
+Commands the core serves itself (not the autopilot): SET_MESSAGE_INTERVAL (param2 -1, 0 or up to
+``MAX_INTERVAL_US``, else DENIED), GET_MESSAGE_INTERVAL, REQUEST_MESSAGE (every stream and
+AUTOPILOT_VERSION), REQUEST_AUTOPILOT_CAPABILITIES, GET_HOME_POSITION, DO_SET_MISSION_CURRENT
+and MISSION_START. Every parameter a command uses must be finite and in its range (else DENIED
+and counted malformed).
+
+The battery (:class:`~sil_vessel.config.BatteryConfig`) is integrated every plant step from the
+thrust the allocator achieved.
+
+No message stops the core: an exception inside :meth:`SilCore.handle` (a defect) is logged,
+counted in ``internal_errors`` and the message dropped; the fuzz tier asserts it stays 0.
+
 Outputs are ``(link, message)`` pairs: ``link >= 0`` that link, ``None`` every link, and a
 negative ``link`` every link except ``-1 - link`` (used to relay MISSION_ITEM_REACHED).
 """
@@ -28,6 +47,7 @@ negative ``link`` every link except ``-1 - link`` (used to relay MISSION_ITEM_RE
 from __future__ import annotations
 
 import dataclasses
+import logging
 import math
 from collections.abc import Sequence
 from typing import Any
@@ -35,6 +55,7 @@ from typing import Any
 from guidance_service.allocation import QpAllocator, build_configuration, max_generalised_forces
 from guidance_service.allocation.result import AllocationResult
 from guidance_service.frames import wrap_pi
+from guidance_service.geodesy import GeodeticOrigin, geodetic_to_ned
 from guidance_service.models.cse1 import CSE1_MODEL, Cse1Model, VesselState
 from guidance_service.models.integrators import rk4_step
 from guidance_service.params import CSE1_THRUSTERS, ThrusterLayout
@@ -44,8 +65,15 @@ from sil_vessel import parameters as pm
 from sil_vessel import telemetry as tm
 from sil_vessel.autopilot import AutopilotParams, Mode
 from sil_vessel.config import SilConfig
-from sil_vessel.mission import MAV_CMD_DO_SET_MISSION_CURRENT, MissionServer
-from sil_vessel.station_keeping import StationKeeper, reference_from_hold, reference_from_target
+from sil_vessel.mission import MAV_CMD_DO_SET_MISSION_CURRENT, MissionItem, MissionServer
+from sil_vessel.station_keeping import (
+    StationKeeper,
+    reference_from_hold,
+    reference_from_target,
+    reference_toward,
+)
+
+log = logging.getLogger(__name__)
 
 Out = list[tuple[int | None, Any]]
 
@@ -54,7 +82,10 @@ MAV_CMD_SET_MESSAGE_INTERVAL = 511
 MAV_CMD_REQUEST_MESSAGE = 512
 MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES = 520
 MAV_CMD_GET_HOME_POSITION = 410
+MAV_CMD_MISSION_START = 300
 MSG_ID_AUTOPILOT_VERSION = 148
+#: message ids are 24-bit in MAVLink 2
+MAX_MESSAGE_ID = 2**24 - 1
 
 #: messages that are normal traffic from a GCS/companion and need no action (not counted)
 IGNORED_MESSAGES = frozenset({"HEARTBEAT", "RADIO_STATUS", "SYSTEM_TIME", "TIMESYNC"})
@@ -110,6 +141,9 @@ class SilCore:
         self.link_signature = 0
         self.link_bad_data = 0
         self.link_unknown = 0
+        self.internal_errors = 0
+        self.battery_used_wh = 0.0
+        self.battery_power_w = cfg.battery.idle_power_w
 
     # ---- time ---------------------------------------------------------------------------
     @property
@@ -155,10 +189,25 @@ class SilCore:
         """Apply one decoded message received on ``link``; returns what to send.
 
         ``wall_s`` is only used for mission-transfer retries (see :mod:`sil_vessel.mission`).
+        Never raises: see the module docstring.
         """
+        try:
+            return self._handle(link, msg, wall_s)
+        except Exception:
+            self.internal_errors += 1
+            if self.internal_errors <= 10:
+                log.exception("message %s dropped by an internal error", _type_of(msg))
+            return []
+
+    @property
+    def auto_available(self) -> bool:
+        """Whether AUTO can be entered: a mission with at least one waypoint."""
+        return self.mission.count > 1
+
+    def _handle(self, link: int, msg: Any, wall_s: float) -> Out:
         t = msg.get_type()
         if t in ap.AUTOPILOT_MESSAGES:
-            tr = ap.handle(self.ap_params, self.ap, msg, self.sim_time_s, self.state)
+            tr = ap.handle(self.ap_params, self.ap, msg, self.sim_time_s, self.state, self.auto_available)
             if tr.handled:
                 self.ap = tr.state
                 out: Out = [
@@ -195,6 +244,7 @@ class SilCore:
             MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
             MAV_CMD_GET_HOME_POSITION,
             MAV_CMD_DO_SET_MISSION_CURRENT,
+            MAV_CMD_MISSION_START,
         )
         if cmd not in known:
             self.unsupported += 1
@@ -203,38 +253,61 @@ class SilCore:
         if not all(math.isfinite(p) for p in (p1, p2)):
             self.malformed += 1
             return [(link, _ack(cmd, ap.MAV_RESULT_DENIED, *src))]
+
+        def denied() -> Out:
+            self.malformed += 1
+            return [(link, _ack(cmd, ap.MAV_RESULT_DENIED, *src))]
+
         sched = self.schedules[link]
+        msg_id = int(p1) if p1 == int(p1) and 0 <= p1 <= MAX_MESSAGE_ID else -1
         if cmd == MAV_CMD_SET_MESSAGE_INTERVAL:
-            name = tm.STREAM_BY_ID.get(int(p1)) if p1 == int(p1) else None
+            name = tm.STREAM_BY_ID.get(msg_id)
             if name is None:
                 self.unsupported += 1
                 return [(link, _ack(cmd, ap.MAV_RESULT_UNSUPPORTED, *src))]
-            if p2 < -1:
-                self.malformed += 1
-                return [(link, _ack(cmd, ap.MAV_RESULT_DENIED, *src))]
+            if not (p2 == -1 or 0 <= p2 <= tm.MAX_INTERVAL_US):
+                return denied()
             sched.set_interval_us(name, p2, self.step_index)
             return [(link, _ack(cmd, ap.MAV_RESULT_ACCEPTED, *src))]
         if cmd == MAV_CMD_GET_MESSAGE_INTERVAL:
-            name = tm.STREAM_BY_ID.get(int(p1)) if p1 == int(p1) else None
-            interval = sched.interval_us(name) if name is not None else 0
-            reply = tm.mavlink.MAVLink_message_interval_message(int(p1) & 0xFFFF, interval)
+            if msg_id < 0:
+                return denied()
+            name = tm.STREAM_BY_ID.get(msg_id)
+            interval = sched.interval_us(name) if name is not None else 0  # 0: not available
+            reply = tm.mavlink.MAVLink_message_interval_message(msg_id & 0xFFFF, interval)
             return [(link, _ack(cmd, ap.MAV_RESULT_ACCEPTED, *src)), (link, reply)]
         if cmd == MAV_CMD_DO_SET_MISSION_CURRENT:
             ok = p1 == int(p1) and self.mission.set_current(int(p1))
             if not ok:
                 return [(link, _ack(cmd, ap.MAV_RESULT_DENIED, *src))]
             return [(link, _ack(cmd, ap.MAV_RESULT_ACCEPTED, *src)), (None, self.mission.mission_current())]
+        if cmd == MAV_CMD_MISSION_START:
+            return self._mission_start(link, cmd, p1, src)
         if cmd == MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
             msg_id = MSG_ID_AUTOPILOT_VERSION
         elif cmd == MAV_CMD_GET_HOME_POSITION:
             msg_id = tm.STREAMS["HOME_POSITION"]
-        else:
-            msg_id = int(p1) if p1 == int(p1) else -1
         msgs = self._build_by_id(msg_id)
         if not msgs:
             self.unsupported += 1
             return [(link, _ack(cmd, ap.MAV_RESULT_UNSUPPORTED, *src))]
         return [(link, _ack(cmd, ap.MAV_RESULT_ACCEPTED, *src)), *((link, m) for m in msgs)]
+
+    def _mission_start(self, link: int, cmd: int, first: float, src: tuple[int, int]) -> Out:
+        """MISSION_START: AUTO from item ``first`` (0: the current item, home counts as item 1)."""
+        n = self.mission.count
+        if n <= 1:
+            return [(link, _ack(cmd, ap.MAV_RESULT_FAILED, *src))]
+        if first != int(first) or not 0 <= first < n:
+            self.malformed += 1
+            return [(link, _ack(cmd, ap.MAV_RESULT_DENIED, *src))]
+        seq = int(first) or max(1, self.mission.current)
+        if self.mission.complete and first == 0:
+            seq = 1  # a finished mission starts again from the beginning
+        self.mission.set_current(seq)
+        self.mission.reached = seq - 1 if seq > 1 else -1
+        self.ap = ap.set_mode(self.ap_params, self.ap, Mode.AUTO, self.sim_time_s, self.state)
+        return [(link, _ack(cmd, ap.MAV_RESULT_ACCEPTED, *src)), (None, self.mission.mission_current())]
 
     def _parameter(self, link: int, msg: Any) -> Out:
         p = self.ap_params
@@ -262,6 +335,51 @@ class SilCore:
             self.malformed += 1
         return []
 
+    # ---- navigation (AUTO, RTL, goto) ---------------------------------------------------------
+    def waypoint_ned(self, item: MissionItem) -> tuple[float, float]:
+        """NED position of a mission item (global items through ``[origin]``)."""
+        if item.is_global:
+            return geodetic_to_ned(self.origin, item.latitude_deg, item.longitude_deg)
+        return item.north_m, item.east_m
+
+    def _navigate(self, out: Out) -> None:
+        """AUTO: reach the current item, advance, HOLD after the last one (see the module docstring)."""
+        if self.ap.mode is not Mode.AUTO:
+            return
+        m = self.mission
+        if m.count <= 1:
+            self.ap = ap.set_mode(self.ap_params, self.ap, Mode.HOLD, self.sim_time_s, self.state)
+            return
+        seq = min(max(1, m.current), m.count - 1)
+        n, e = self.waypoint_ned(m.items[seq])
+        if math.hypot(n - self.state.north_m, e - self.state.east_m) > self.ap_params.waypoint_radius_m:
+            return
+        m.mark_reached(seq)
+        out.append((None, tm.mavlink.MAVLink_mission_item_reached_message(seq)))
+        out.append((None, tm.statustext(ap.MAV_SEVERITY_INFO, f"Reached waypoint #{seq}")))
+        out.append((None, m.mission_current()))
+        if m.complete:
+            out.append((None, tm.statustext(ap.MAV_SEVERITY_INFO, "Mission Complete")))
+            self.ap = ap.set_mode(self.ap_params, self.ap, Mode.HOLD, self.sim_time_s, self.state)
+
+    def _reference(self) -> Any:
+        a = self.ap
+        radius = self.ap_params.waypoint_radius_m
+        if a.mode is Mode.GUIDED and a.target is not None:
+            t = a.target
+            if t.goto and t.north_m is not None and t.east_m is not None:
+                return reference_toward(t.north_m, t.east_m, self.state, radius)
+            return reference_from_target(t, self.sim_time_s)
+        if a.mode is Mode.RTL:
+            return reference_toward(self.home_ned[0], self.home_ned[1], self.state, radius)
+        if a.mode is Mode.AUTO and self.mission.count > 1:
+            seq = min(max(1, self.mission.current), self.mission.count - 1)
+            n, e = self.waypoint_ned(self.mission.items[seq])
+            return reference_toward(n, e, self.state, radius)
+        if a.hold is not None:
+            return reference_from_hold(a.hold)
+        return reference_from_hold(ap.HoldPoint.of(self.state))  # unreachable: a hold point is always set
+
     # ---- stepping -----------------------------------------------------------------------
     def _control(self) -> None:
         a = self.ap
@@ -277,13 +395,7 @@ class SilCore:
                 xm, ym, nm = self.tau_max
                 tau_cmd = (m.surge * xm, m.sway * ym, m.yaw * nm)
         else:
-            if a.mode is Mode.GUIDED and a.target is not None:
-                ref = reference_from_target(a.target, self.sim_time_s)
-            elif a.hold is not None:
-                ref = reference_from_hold(a.hold)
-            else:  # unreachable: initial_state and set_mode always set a hold point
-                ref = reference_from_hold(ap.HoldPoint.of(self.state))
-            tau_cmd = self.keeper.tau(ref, self.state)
+            tau_cmd = self.keeper.tau(self._reference(), self.state)
         self.allocation = self.allocator.allocate(tau_cmd)
         self.tau = self.allocation.tau_achieved
 
@@ -300,8 +412,10 @@ class SilCore:
             out.extend((None, tm.statustext(x.severity, x.text)) for x in tr.texts)
         k = self.step_index
         if k % self.control_every == 0 or tr.texts:
+            self._navigate(out)
             self._control()
         self.state = rk4_step(self.model, self.state, self.tau, self.dt_s)
+        self._discharge()
         self.step_index = k + 1
         self._telemetry(out, active_links)
         return out
@@ -312,6 +426,21 @@ class SilCore:
         while self.sim_time_s < t_s - 1e-12:
             out.extend(self.step(active_links))
         return out
+
+    # ---- battery --------------------------------------------------------------------------
+    def _discharge(self) -> None:
+        b = self.cfg.battery
+        thrust_n = sum(abs(f) for f in self.allocation.forces_n) if self.ap.armed else 0.0
+        self.battery_power_w = b.idle_power_w + b.power_per_newton_w * thrust_n
+        used = self.battery_used_wh + self.battery_power_w * self.dt_s / 3600.0
+        self.battery_used_wh = min(b.capacity_wh, used)
+
+    def battery(self) -> tm.Battery:
+        """The battery now: remaining ``1 - E_used / capacity``, voltage linear in it, I = P / U."""
+        b = self.cfg.battery
+        frac = max(0.0, 1.0 - self.battery_used_wh / b.capacity_wh)
+        volts = b.voltage_empty_v + frac * (b.voltage_full_v - b.voltage_empty_v)
+        return tm.Battery(volts, self.battery_power_w / volts, self.battery_used_wh, math.floor(100 * frac))
 
     # ---- telemetry ----------------------------------------------------------------------
     def _telemetry(self, out: Out, active_links: Sequence[bool] | None) -> None:
@@ -328,8 +457,6 @@ class SilCore:
                 out.extend((i, m) for m in msgs)
 
     def _build_by_id(self, msg_id: int) -> list[Any]:
-        if msg_id == MSG_ID_AUTOPILOT_VERSION:
-            return [tm.autopilot_version(self.ap_params.system_id)]
         name = tm.STREAM_BY_ID.get(msg_id)
         return self.build(name) if name is not None else []
 
@@ -347,7 +474,16 @@ class SilCore:
             geo = tm.ned_to_geodetic(s.north_m, s.east_m, self.origin)
             return [tm.global_position_int(self.time_boot_ms, s, geo, self.home.altitude_m)]
         if name == "SYS_STATUS":
-            return [tm.sys_status(self.counts())]
+            return [tm.sys_status(self.counts(), self.battery())]
+        if name == "GPS_RAW_INT":
+            geo = tm.ned_to_geodetic(s.north_m, s.east_m, self.origin)
+            return [tm.gps_raw_int(self.time_usec, s, geo)]
+        if name == "BATTERY_STATUS":
+            return [tm.battery_status(self.battery())]
+        if name == "EXTENDED_SYS_STATE":
+            return [tm.extended_sys_state()]
+        if name == "AUTOPILOT_VERSION":
+            return [tm.autopilot_version(self.ap_params.system_id)]
         if name == "VFR_HUD":
             throttle = round(100 * abs(self.tau[0]) / self.tau_max[0])
             return [tm.vfr_hud(s, throttle)]
@@ -380,7 +516,16 @@ def autopilot_params(cfg: SilConfig) -> AutopilotParams:
         max_setpoint_distance_m=a.max_setpoint_distance_m,
         max_setpoint_speed_mps=a.max_setpoint_speed_mps,
         max_setpoint_yaw_rate_rps=a.max_setpoint_yaw_rate_rps,
+        waypoint_radius_m=a.waypoint_radius_m,
+        origin=GeodeticOrigin(cfg.origin.latitude_deg, cfg.origin.longitude_deg, cfg.origin.altitude_m),
     )
+
+
+def _type_of(msg: Any) -> str:
+    try:
+        return str(msg.get_type())
+    except Exception:
+        return type(msg).__name__
 
 
 def _param_value(v: pm.ParamValue) -> Any:

@@ -88,29 +88,44 @@ class RunStats:
     late_steps: int = 0
     messages_in: int = 0
     messages_out: int = 0
+    send_errors: int = 0
 
     @property
     def realtime_factor(self) -> float:
         return self.sim_time_s / self.wall_time_s if self.wall_time_s > 0 else math.inf
 
 
-def _route(endpoints: Sequence[Any], out: list[tuple[int | None, Any]]) -> int:
+_log = logging.getLogger(PROG)
+
+
+def _send(ep: Any, msg: Any, stats: RunStats | None) -> int:
+    """``ep.send(msg)``; a frame that does not pack (a defect: a field out of its wire range) is
+    logged and counted in ``stats.send_errors``, never raised into the loop."""
+    try:
+        ep.send(msg)
+    except Exception as exc:
+        if stats is not None:
+            stats.send_errors += 1
+            if stats.send_errors <= 10:
+                _log.error("cannot send %s: %s", getattr(msg, "get_type", lambda: "?")(), exc)
+        return 0
+    return 1
+
+
+def _route(endpoints: Sequence[Any], out: list[tuple[int | None, Any]], stats: RunStats | None = None) -> int:
     n = 0
     for link, msg in out:
         if link is None:
             for ep in endpoints:
                 if ep.has_peer:
-                    ep.send(msg)
-                    n += 1
+                    n += _send(ep, msg, stats)
         elif link >= 0:
-            endpoints[link].send(msg)
-            n += 1
+            n += _send(endpoints[link], msg, stats)
         else:
             skip = -1 - link
             for ep in endpoints:
                 if ep.index != skip and ep.has_peer:
-                    ep.send(msg)
-                    n += 1
+                    n += _send(ep, msg, stats)
     return n
 
 
@@ -147,7 +162,7 @@ def run_loop(
             for r in received:
                 out = core.handle(r.link, r.msg, wall)
                 if out:
-                    stats.messages_out += _route(endpoints, out)
+                    stats.messages_out += _route(endpoints, out, stats)
             sig = bad = unk = 0
             for ep in endpoints:
                 c = ep.counters
@@ -156,10 +171,10 @@ def run_loop(
                 unk += c.unknown
             core.note_link_rejections(sig, bad, unk)
         if core.mission.upload is not None:
-            stats.messages_out += _route(endpoints, core.mission.tick(monotonic()))
+            stats.messages_out += _route(endpoints, core.mission.tick(monotonic()), stats)
         out = core.step([ep.has_peer for ep in endpoints])
         if out:
-            stats.messages_out += _route(endpoints, out)
+            stats.messages_out += _route(endpoints, out, stats)
         if traffic is not None:
             own = None
             if publish_own:
@@ -258,6 +273,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 f"{PROG}: stopped at t = {stats.sim_time_s:.2f} s sim after {stats.wall_time_s:.2f} s wall "
                 f"({stats.realtime_factor:.1f}x), max lag {stats.max_lag_steps:.2f} steps, "
                 f"{stats.late_steps} late steps, in {stats.messages_in}, out {stats.messages_out}, "
+                f"send errors {stats.send_errors}, internal errors {core.internal_errors}, "
                 f"rejected {c}",
                 file=sys.stderr,
                 flush=True,

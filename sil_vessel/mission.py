@@ -372,13 +372,24 @@ class MissionServer:
             return [(link, mavlink.MAVLink_statustext_message(4, b"Mission: bad MISSION_SET_CURRENT seq"))]
         return [(None, self.mission_current())]
 
-    def _on_mission_item_reached(self, link: int, msg: Any, now_s: float) -> Out:
-        seq = int(msg.seq)
+    def mark_reached(self, seq: int) -> bool:
+        """Item ``seq`` reached: the next one (or the last) becomes current. False if out of range."""
         if not 1 <= seq < self.count:
             self.rejected += 1
-            return []
+            return False
         self.reached = seq
         self.current = min(seq + 1, self.count - 1)
+        return True
+
+    @property
+    def complete(self) -> bool:
+        """Whether the last item has been reached."""
+        return self.count > 1 and self.reached >= self.count - 1
+
+    def _on_mission_item_reached(self, link: int, msg: Any, now_s: float) -> Out:
+        seq = int(msg.seq)
+        if not self.mark_reached(seq):
+            return []
         relay = mavlink.MAVLink_mission_item_reached_message(seq)
         return [(-1 - link, relay), (None, self.mission_current())]
 

@@ -49,7 +49,9 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from sil_vessel.autopilot import MAV_SEVERITY_WARNING, Text
-from sil_vessel.config import SilConfig
+from sil_vessel.config import FS_TIMEOUT_MAX_S, SilConfig
+
+__all__ = ["FS_TIMEOUT_MAX_S"]  # re-exported: the bound of FS_TIMEOUT
 
 # MAV_PARAM_TYPE (common.xml)
 MAV_PARAM_TYPE_UINT8 = 1
@@ -359,7 +361,11 @@ MIRRORED: tuple[tuple[str, str, int, bool], ...] = (
     ("SIL_SK_RATE_P", "station_keeping.yaw_rate_gain_1ps", MAV_PARAM_TYPE_REAL32, True),
     ("SIL_SK_SPD_MAX", "station_keeping.max_speed_mps", MAV_PARAM_TYPE_REAL32, True),
     ("SIL_SK_YRATE_MAX", "station_keeping.max_yaw_rate_rps", MAV_PARAM_TYPE_REAL32, True),
+    ("WP_RADIUS", "autopilot.waypoint_radius_m", MAV_PARAM_TYPE_REAL32, True),
+    ("SIL_BATT_CAP_WH", "battery.capacity_wh", MAV_PARAM_TYPE_REAL32, False),
 )
+#: the largest SIL_MAN_*_MAX a parameter reports (a force bound, far beyond any model vessel)
+MAX_FORCE_PARAM = 1e6
 
 
 def table_from_config(cfg: SilConfig, tau_max: Sequence[float]) -> ParamTable:
@@ -376,7 +382,7 @@ def table_from_config(cfg: SilConfig, tau_max: Sequence[float]) -> ParamTable:
         specs.append(spec)
         values.append(value)
     speedup = cfg.sim.speedup_factor
-    specs.insert(2, ParamSpec("SIM_SPEEDUP", MAV_PARAM_TYPE_REAL32, 0.0, FLT_MAX, doc="0 = max"))
+    specs.insert(2, ParamSpec("SIM_SPEEDUP", MAV_PARAM_TYPE_REAL32, 0.0, 1e6, doc="0 = max"))
     values.insert(2, 0.0 if math.isinf(speedup) else speedup)
     if len(tau_max) != 3:
         raise ValueError(f"tau_max must have three components, got {tau_max!r}")
@@ -386,7 +392,7 @@ def table_from_config(cfg: SilConfig, tau_max: Sequence[float]) -> ParamTable:
                 f"SIL_MAN_{axis}_MAX",
                 MAV_PARAM_TYPE_REAL32,
                 0.0,
-                FLT_MAX,
+                MAX_FORCE_PARAM,
                 unit=unit,
                 doc=f"MANUAL_CONTROL {axis} = +-1000 is +-this generalised force",
             )

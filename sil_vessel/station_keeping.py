@@ -59,6 +59,26 @@ def reference_from_target(target: GuidedTarget, now_s: float) -> Reference:
     )
 
 
+#: goto: a bearing error beyond this turns the vessel on the spot before it drives [rad]
+TURN_FIRST_RAD = math.pi / 4
+
+
+def reference_toward(north_m: float, east_m: float, state: VesselState, radius_m: float) -> Reference:
+    """Drive to a point (goto, RTL, AUTO waypoints). Farther than ``radius_m``: the bow on the
+    bearing ``chi = atan2(e_east, e_north)``; while ``|chi - psi| > TURN_FIRST_RAD`` the vessel
+    turns on the spot (velocity reference zero, no position loop), else the position loop drives
+    it there. Within ``radius_m``: the position loop only, no heading loop (the yaw rate is
+    damped to zero). Turning first keeps the saturated yaw moment from being spent against the
+    sway damping, which otherwise makes a 180 deg goto circle."""
+    dn, de = north_m - state.north_m, east_m - state.east_m
+    if math.hypot(dn, de) <= radius_m:
+        return Reference(north_m, east_m, 0.0, 0.0, None, 0.0)
+    bearing = math.atan2(de, dn)
+    if abs(angle_diff(bearing, state.heading_rad)) > TURN_FIRST_RAD:
+        return Reference(None, None, 0.0, 0.0, bearing, 0.0)
+    return Reference(north_m, east_m, 0.0, 0.0, bearing, 0.0)
+
+
 def reference_from_hold(hold: HoldPoint) -> Reference:
     """Station keeping at a held pose."""
     return Reference(hold.north_m, hold.east_m, 0.0, 0.0, hold.heading_rad, 0.0)

@@ -84,7 +84,7 @@ def test_sil_table_names_fit_mavlink_are_unique_and_mirror_the_config(table):
     assert table.value("SIM_SPEEDUP") == 1.0
     # the ranges are the config fields' ranges
     fs = table.specs[table.index_of("FS_TIMEOUT")]
-    assert (fs.lo, fs.hi, fs.writable, fs.param_type) == (0.01, 600.0, True, REAL32)
+    assert (fs.lo, fs.hi, fs.writable, fs.param_type) == (0.01, pm.FS_TIMEOUT_MAX_S, True, REAL32)
     kp = table.specs[table.index_of("PSC_POS_P")]
     assert kp.lo == 0.0 and kp.lo_open and kp.hi == 100.0
 
@@ -132,7 +132,13 @@ def test_config_from_table_writes_back_only_writable_values(table):
 def test_shortest_decimal_rounds_back_to_the_same_float32(x):
     y = pm.shortest_decimal(x)
     assert pm.to_float32(y) == x
-    assert len(repr(y)) <= len(repr(x)) or y == x
+    assert _significant_digits(y) <= _significant_digits(x) or y == x
+
+
+def _significant_digits(v: float) -> int:
+    """Significant decimal digits of repr(v) (1e11 has 1, 99999997952.0 has 11)."""
+    mantissa = repr(abs(v)).split("e")[0].replace(".", "")
+    return len(mantissa.strip("0")) or 1
 
 
 def test_to_float32_overflow_is_infinite_not_an_error():

@@ -188,9 +188,12 @@ class MavProxy:
         cmd = [sys.executable, str(exe)] if exe.exists() else [sys.executable, "-m", "MAVProxy.mavproxy"]
         self.proc = subprocess.Popen(
             [
-                *cmd, f"--master=udpout:127.0.0.1:{port}", f"--state-basedir={workdir}", "--no-state",
+                *cmd,
+                f"--master=udpout:127.0.0.1:{port}",
+                f"--state-basedir={workdir}",
+                "--no-state",
                 f"--default-modules={MAVPROXY_MODULES}",
-            ],  # fmt: skip
+            ],
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT,

@@ -84,7 +84,8 @@ def _int_value(rng: random.Random, t: str, name: str) -> int:
     if name in ("param_type",):
         return rng.choice((9, 6, 4, 1, 0, hi))
     if name in ("type_mask",):
-        return rng.choice((0b1101_1111_1100, 0b1101_1100_0111, 0b1001_1111_1111, 0, 0xFFFF, rng.randint(lo, hi)))
+        masks = (0b1101_1111_1100, 0b1101_1100_0111, 0b1001_1111_1111, 0, 0xFFFF)
+        return rng.choice((*masks, rng.randint(lo, hi)))
     if name in ("lat_int", "lon_int", "x", "y") and t == "int32_t":
         return rng.choice((634400000, 104000000, 0, lo, hi, 91 * 10**7, rng.randint(lo, hi)))
     return rng.choice((lo, hi, 0, 1, lo + 1, hi - 1, rng.randint(lo, hi)))

@@ -3,11 +3,14 @@ command parameters and PARAM_SET values are bounded. In process, real pymavlink 
 
 from __future__ import annotations
 
+import functools
 import math
 import struct
 import threading
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from guidance_service.mavlink.dialect import mavlink
 from sil_vessel import autopilot as ap
@@ -173,3 +176,31 @@ def test_the_config_refuses_an_fs_timeout_above_the_maximum():
 
     with pytest.raises(ParamError, match="setpoint_timeout_s"):
         config_from_mapping({"autopilot": {"setpoint_timeout_s": pm.FS_TIMEOUT_MAX_S + 1}})
+
+
+# --------------------------------------------------------------- property: any command packs
+
+_F32 = st.floats(width=32)
+_SERVED = st.sampled_from([510, 511, 512, 520, 410, 224, 300, 400, 176, 20, 192])
+
+
+@settings(max_examples=300, deadline=None)
+@given(cmd=_SERVED, params=st.lists(_F32, min_size=7, max_size=7), as_int=st.booleans(),
+       xy=st.tuples(st.integers(-(2**31), 2**31 - 1), st.integers(-(2**31), 2**31 - 1)),
+       frame=st.integers(0, 255))  # fmt: skip
+def test_any_served_command_leaves_the_core_consistent_and_its_replies_pack(cmd, params, as_int, xy, frame):
+    c = _shared_core()  # one core for every example: the state the commands leave behind accumulates
+    if as_int:
+        msg = mavlink.MAVLink_command_int_message(1, 1, frame, cmd, 0, 0, *params[:4], *xy, params[6])
+    else:
+        msg = mavlink.MAVLink_command_long_message(1, 1, cmd, 0, *params)
+    out = c.handle(0, wire(msg))
+    pack_all(out)
+    assert c.internal_errors == 0
+    pack_all(c.step())  # and the next step's telemetry too
+    assert all(s.interval_us(n) <= tm.MAX_INTERVAL_US for s in c.schedules for n in tm.STREAMS)
+
+
+@functools.cache
+def _shared_core() -> SilCore:
+    return core()

@@ -37,6 +37,8 @@ pytestmark = pytest.mark.timeout(240)
 
 FRAMES = 100_000
 TIME_LIMIT_S = 90.0
+#: bytes sent but not yet read by the endpoint, at most (well below any SO_RCVBUF: no loopback drops)
+MAX_IN_FLIGHT_B = 32 * 1024
 SEED = int(os.environ.get("SEAGUIDE_FUZZ_SEED", "20261222"))
 
 #: message types the SIL acts on (the rest are decoded and counted unsupported/ignored)
@@ -189,13 +191,13 @@ def test_fuzzed_frames_never_stop_the_sil_and_every_rejection_is_counted(capsys)
             bytes_sent += len(data)
             if sent % 64 == 0:  # do not outrun the loop (loopback drops what the buffer cannot hold)
                 deadline = time.monotonic() + 5.0
-                while ep.counters.bytes_in < bytes_sent - (1 << 20) and time.monotonic() < deadline:
+                while ep.counters.bytes_in < bytes_sent - MAX_IN_FLIGHT_B and time.monotonic() < deadline:
                     time.sleep(0.001)
         elapsed = time.monotonic() - t0
         steps_after_fuzz = core.step_index
         # the vessel still obeys a valid command: arm, then DO_SET_MODE HOLD
         good = mavlink.MAVLink(None, 255, 190)
-        deadline = time.monotonic() + 10.0
+        deadline = time.monotonic() + 30.0
         while time.monotonic() < deadline and not (core.ap.armed and int(core.ap.mode) == 4):
             for cmd, p1, p2 in ((400, 1.0, 0.0), (176, 1.0, 4.0)):
                 msg = mavlink.MAVLink_command_long_message(1, 1, cmd, 0, p1, p2, 0, 0, 0, 0, 0)
@@ -234,7 +236,7 @@ def test_fuzzed_frames_never_stop_the_sil_and_every_rejection_is_counted(capsys)
     assert sent >= FRAMES, f"only {sent} frames within {TIME_LIMIT_S} s"
     assert core.internal_errors == 0
     assert stats.send_errors == 0
-    assert c.frames > 0.8 * src.kinds["message"]  # most datagrams arrived and decoded
+    assert c.frames > 0.95 * src.kinds["message"]  # (almost) every datagram arrived and decoded
     assert counts["REJ_MALF"] > 0 and counts["IGN_TARGET"] > 0 and counts["REJ_UNSUP"] > 0
     assert c.bad_data > 0  # junk and broken CRCs counted as bad frames
     assert stats.steps > steps_after_fuzz > 0  # kept stepping during and after the fuzz

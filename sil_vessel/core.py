@@ -307,6 +307,7 @@ class SilCore:
         self.mission.set_current(seq)
         self.mission.reached = seq - 1 if seq > 1 else -1
         self.ap = ap.set_mode(self.ap_params, self.ap, Mode.AUTO, self.sim_time_s, self.state)
+        self.mission.active = True
         return [(link, _ack(cmd, ap.MAV_RESULT_ACCEPTED, *src)), (None, self.mission.mission_current())]
 
     def _parameter(self, link: int, msg: Any) -> Out:
@@ -344,6 +345,7 @@ class SilCore:
 
     def _navigate(self, out: Out) -> None:
         """AUTO: reach the current item, advance, HOLD after the last one (see the module docstring)."""
+        self.mission.active = self.ap.mode is Mode.AUTO
         if self.ap.mode is not Mode.AUTO:
             return
         m = self.mission
@@ -361,6 +363,7 @@ class SilCore:
         if m.complete:
             out.append((None, tm.statustext(ap.MAV_SEVERITY_INFO, "Mission Complete")))
             self.ap = ap.set_mode(self.ap_params, self.ap, Mode.HOLD, self.sim_time_s, self.state)
+            m.active = False
 
     def _reference(self) -> Any:
         a = self.ap

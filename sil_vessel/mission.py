@@ -193,6 +193,7 @@ class MissionServer:
         self.reached = -1
         self.upload: _Upload | None = None
         self.rejected = 0
+        self.active = False  # the vessel runs the mission (AUTO): MISSION_CURRENT says ACTIVE
 
     # ---- storage -----------------------------------------------------------------------
     def _home_item(self) -> MissionItem:
@@ -219,7 +220,7 @@ class MissionServer:
             return mavlink.MAVLink_mission_current_message(self.current, 0xFFFF, MISSION_STATE_NO_MISSION, 0)
         if self.reached >= n:
             state = MISSION_STATE_COMPLETE
-        elif self.reached >= 1:
+        elif self.reached >= 1 or self.active:
             state = MISSION_STATE_ACTIVE
         else:
             state = MISSION_STATE_NOT_STARTED

@@ -115,10 +115,8 @@ def _field_value(rng: random.Random, cls: Any, i: int) -> Any:
     return _int_value(rng, t, name)
 
 
-def _message(rng: random.Random, classes: list[Any], handled: list[Any]) -> Any:
-    cls = rng.choice(handled) if rng.random() < 0.8 else rng.choice(classes)
-    values = [_field_value(rng, cls, i) for i in range(len(cls.fieldnames))]
-    return cls(*values)
+def _message(rng: random.Random, cls: Any) -> Any:
+    return cls(*[_field_value(rng, cls, i) for i in range(len(cls.fieldnames))])
 
 
 class FrameSource:
@@ -133,6 +131,7 @@ class FrameSource:
         for m in self.senders:
             m.robust_parsing = True
         self.kinds = {"message": 0, "junk": 0, "truncated": 0, "bad_crc": 0, "unpackable": 0}
+        self.types: set[str] = set()  # message types sent as well-formed frames
 
     def next(self) -> bytes:
         rng = self.rng
@@ -140,7 +139,8 @@ class FrameSource:
         if r < 0.03:
             self.kinds["junk"] += 1
             return rng.randbytes(rng.randint(1, 300))
-        msg = _message(rng, self.classes, self.handled)
+        cls = rng.choice(self.handled) if rng.random() < 0.8 else rng.choice(self.classes)
+        msg = _message(rng, cls)
         try:
             buf = bytearray(msg.pack(rng.choice(self.senders)))
         except (struct.error, TypeError, ValueError, OverflowError):
@@ -154,6 +154,7 @@ class FrameSource:
             buf[-1] ^= 0x5A
             return bytes(buf)
         self.kinds["message"] += 1
+        self.types.add(cls.msgname)
         return bytes(buf)
 
 
@@ -219,6 +220,7 @@ def test_fuzzed_frames_never_stop_the_sil_and_every_rejection_is_counted(capsys)
         "seed": SEED,
         "frames_sent": sent,
         "by_kind": src.kinds,
+        "types": f"{len(src.types)}/{len(src.classes)}",
         "seconds": round(elapsed, 1),
         "frames_decoded": c.frames,
         "bad_data": c.bad_data,
@@ -234,6 +236,7 @@ def test_fuzzed_frames_never_stop_the_sil_and_every_rejection_is_counted(capsys)
     with capsys.disabled():
         print(f"\nSIL fuzz: {report}")
     assert sent >= FRAMES, f"only {sent} frames within {TIME_LIMIT_S} s"
+    assert src.types == {c.msgname for c in src.classes}  # every message type of the dialect
     assert core.internal_errors == 0
     assert stats.send_errors == 0
     assert c.frames > 0.95 * src.kinds["message"]  # (almost) every datagram arrived and decoded

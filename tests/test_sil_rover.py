@@ -305,7 +305,10 @@ def test_auto_follows_the_mission_reports_each_item_and_holds_at_the_end():
     points = [(6.0, 0.0), (6.0, 6.0), (0.0, 6.0)]
     upload(c, points)
     arm(c)
+    assert c.mission.mission_current().mission_state == 2  # NOT_STARTED
     assert set_mode(c, Mode.AUTO) == ap.MAV_RESULT_ACCEPTED
+    c.run_until(0.1)
+    assert c.mission.mission_current().mission_state == 3  # ACTIVE before the first item is reached
     reached = []
     texts = []
     for _ in range(120):  # 120 s of simulated time, in 1 s chunks
@@ -330,6 +333,7 @@ def test_mission_start_enters_auto_from_the_requested_item():
     out = c.handle(0, long(MAV_CMD_MISSION_START, 2))
     assert ack_of(out, MAV_CMD_MISSION_START) == ap.MAV_RESULT_ACCEPTED
     assert c.ap.mode is Mode.AUTO and c.mission.current == 2
+    assert c.mission.mission_current().mission_state == 3  # ACTIVE while AUTO runs it
     seen = [m.seq for _, m in c.run_until(40.0) if m.get_type() == "MISSION_ITEM_REACHED"]
     assert seen == [2]  # item 1 (20 m north) skipped
     assert c.ap.mode is Mode.HOLD

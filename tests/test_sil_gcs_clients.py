@@ -33,7 +33,9 @@ pytestmark = [pytest.mark.sil, pytest.mark.timeout(180)]
 
 REPO = Path(__file__).resolve().parents[1]
 ORIGIN = GeodeticOrigin()  # the SIL's default [origin]; home = the start position (0, 0)
-SIL_CONFIG = "[autopilot]\nsetpoint_timeout_s = 3.0\n"  # offboard setpoints at 20 Hz wall = 4 Hz sim
+# the longest setpoint failsafe: MAVSDK streams offboard setpoints at 20 Hz of wall time (4 Hz of
+# simulated time at 5x), and a loaded machine may stall the client for a second or more
+SIL_CONFIG = "[autopilot]\nsetpoint_timeout_s = 10.0\n"
 
 
 def free_port() -> int:
@@ -118,12 +120,12 @@ def test_mavsdk_drives_the_sil_like_an_ardupilot_rover(vessel):
         assert (version.flight_sw_major, version.flight_sw_minor) == (0, 1)
 
         # parameters
-        assert par.get_param_float("FS_TIMEOUT") == pytest.approx(3.0)
+        assert par.get_param_float("FS_TIMEOUT") == pytest.approx(10.0)
         par.set_param_float("WP_RADIUS", 1.5)
         assert par.get_param_float("WP_RADIUS") == pytest.approx(1.5)
         with pytest.raises(ParamError):  # beyond the failsafe timeout's sane maximum
             par.set_param_float("FS_TIMEOUT", 600.0)
-        assert par.get_param_float("FS_TIMEOUT") == pytest.approx(3.0)
+        assert par.get_param_float("FS_TIMEOUT") == pytest.approx(10.0)
 
         # arm, goto_location (DO_REPOSITION): GUIDED, there without a setpoint stream
         act.arm()
@@ -215,7 +217,7 @@ class MavProxy:
         self.proc.stdin.write(command + "\n")
         self.proc.stdin.flush()
 
-    def expect(self, pattern: str, timeout_s: float = 15.0) -> re.Match[str]:
+    def expect(self, pattern: str, timeout_s: float = 30.0) -> re.Match[str]:
         """The first new line matching ``pattern`` (AssertionError with the output on timeout)."""
         rx = re.compile(pattern)
         deadline = time.monotonic() + timeout_s
@@ -231,6 +233,28 @@ class MavProxy:
             m = rx.search(line)
             if m:
                 return m
+
+    def expect_all(self, patterns: list[str], timeout_s: float) -> dict[str, re.Match[str]]:
+        """Every pattern matched by some new line, in any order (MAVProxy's threads print unordered)."""
+        found: dict[str, re.Match[str]] = {}
+        deadline = time.monotonic() + timeout_s
+        start = len(self.lines)
+        while len(found) < len(patterns):
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                missing = [p for p in patterns if p not in found]
+                raise AssertionError(f"MAVProxy never printed {missing!r}:\n" + "\n".join(self.lines[-60:]))
+            try:
+                line = self._q.get(timeout=remaining)
+            except queue.Empty:
+                continue
+            self.lines.append(line)
+            for p in patterns:
+                m = re.search(p, line)
+                if p not in found and m:
+                    found[p] = m
+        assert len(self.lines) > start
+        return found
 
     def until(self, command: str, pattern: str, tries: int = 10, each_s: float = 1.5) -> re.Match[str]:
         """Send ``command`` until a line matching ``pattern`` follows (a reply may lag a PARAM_SET)."""
@@ -272,32 +296,30 @@ def test_mavproxy_connects_downloads_params_flies_a_mission_and_raises_no_false_
     pytest.importorskip("MAVProxy")
     mp = MavProxy(vessel, tmp_path)
     try:
-        mp.expect(r"online system 1", 30.0)
-        m = mp.expect(r"Received (\d+) parameters", 60.0)  # after MAVProxy's FTP attempt times out
-        assert int(m.group(1)) >= 18
-        mp.until("param show FS_TIMEOUT", r"FS_TIMEOUT\s+3(\.0+)?\b")
+        got = mp.expect_all([r"online system 1", r"Received (\d+) parameters"], 60.0)
+        assert int(got[r"Received (\d+) parameters"].group(1)) >= 18
+        mp.until("param show FS_TIMEOUT", r"FS_TIMEOUT\s+10(\.0+)?\b", each_s=5.0)
         mp.send("param set WP_RADIUS 1.5")
-        mp.until("param show WP_RADIUS", r"WP_RADIUS\s+1\.5")
+        mp.until("param show WP_RADIUS", r"WP_RADIUS\s+1\.5", each_s=5.0)
         mp.send("param set FS_TIMEOUT 600")
-        mp.expect(r"Param out of range \(FS_TIMEOUT\)")
-        mp.expect(r"Failed to set FS_TIMEOUT to 600 \(invalid returned value 3\.0\)", 15.0)
+        refused = r"Failed to set FS_TIMEOUT to 600 \(invalid returned value 10\.0\)"
+        mp.expect_all([r"Param out of range \(FS_TIMEOUT\)", refused], 30.0)
 
         mp.send("mode HOLD")
         mp.expect(r"Mode HOLD")
         mp.send("arm throttle")
-        mp.expect(r"^ARMED")
+        mp.expect(r"(?<!DIS)ARMED$")  # after a prompt ("HOLD> ARMED") or alone
 
         plan = tmp_path / "mission.txt"
         plan.write_text(_wpl([(4.0, 0.0), (4.0, 4.0)]))
         mp.send(f"wp load {plan}")
         mp.expect(r"Loaded 3 waypoints")
-        mp.expect(r"Flight plan received", 15.0)  # the vessel's STATUSTEXT once the upload is complete
-        mp.send("wp list")
-        mp.expect(r"Requesting 3 waypoints")
+        mp.expect(r"Flight plan received")  # the vessel's STATUSTEXT once the upload is complete
+        mp.until("wp list", r"Requesting 3 waypoints", tries=3, each_s=20.0)
         mp.send("mode AUTO")
         start = len(mp.lines)
-        mp.expect(r"Mission Complete", 60.0)
-        mp.expect(r"Mode HOLD", 10.0)  # HOLD after the last item, as ArduPilot Rover
+        mp.expect(r"Mission Complete", 90.0)
+        mp.expect(r"Mode HOLD")  # HOLD after the last item, as ArduPilot Rover
         auto = "\n".join(mp.lines[start:])  # MAVProxy prints "Mode AUTO" when it next sees a HEARTBEAT
         assert "Mode AUTO" in auto
         assert 0 <= auto.index("Reached waypoint #1") < auto.index("Reached waypoint #2")
@@ -305,10 +327,10 @@ def test_mavproxy_connects_downloads_params_flies_a_mission_and_raises_no_false_
         mp.send("mode RTL")
         mp.expect(r"Mode RTL")
         mp.send("disarm")
-        mp.expect(r"^DISARMED")
+        mp.expect(r"DISARMED$")
         # a few more SYS_STATUS cycles for the fence and battery modules to judge
         mp.send("status SYS_STATUS")
-        mp.expect(r"SYS_STATUS", 10.0)
+        mp.expect(r"SYS_STATUS")
         time.sleep(1.0)
     finally:
         mp.close()

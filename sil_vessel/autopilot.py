@@ -36,6 +36,7 @@ Modes (custom_mode as ArduPilot Rover numbers them): ``MANUAL = 0``, ``HOLD = 4`
 * Failsafe: armed in GUIDED or MANUAL and no valid setpoint for ``setpoint_timeout_s`` of
   simulated time (counted from the last valid setpoint, mode change or arming) -> HOLD,
   a STATUSTEXT, ``failsafe = True`` (system_status CRITICAL) until a new mode command.
+  A latched DO_REPOSITION point, AUTO and RTL have no setpoint failsafe.
 
 Invalid messages (non-finite fields, unknown frame, bad type_mask, values out of range) are
 counted in :class:`RejectCounters` and never applied; they do not refresh the failsafe timer.

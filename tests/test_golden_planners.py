@@ -8,6 +8,7 @@ replayed through the production planner and must give the same decision: the sam
 
 from __future__ import annotations
 
+import dataclasses
 import gzip
 import json
 import math
@@ -52,3 +53,34 @@ def test_replay_identical(path: Path) -> None:
             assert got.cost == want.cost, where
         else:
             assert math.isclose(got.cost, want.cost, rel_tol=1e-9, abs_tol=0.0), where
+
+
+COLREGS_FILES = [f for f in FILES if not f.name.removesuffix(".json.gz").endswith("-original")]
+
+
+@pytest.mark.parametrize("path", COLREGS_FILES, ids=[f.name.removesuffix(".json.gz") for f in COLREGS_FILES])
+def test_replay_identical_with_encounters_by_id(path: Path) -> None:
+    """The same calls with the obstacles as ``Obstacle`` objects and no ``encounter_index`` (the
+    encounters looked up by id, as a caller without the indexed assessment passes them): the
+    rules run through the same kernel, so the decisions are the recorded ones."""
+    with gzip.open(path, "rt", encoding="utf-8") as fh:
+        doc = json.load(fh)
+    params = [decode_params(p) for p in doc["params"]]
+    by_id = 0
+    for n, call in enumerate(doc["calls"]):
+        inp = decode_input(call["input"])
+        if not inp.encounters:
+            continue
+        inp = dataclasses.replace(inp, obstacles=tuple(inp.obstacles), encounter_index=())
+        by_id += 1
+        want = decode_step(call["step"])
+        got = STEP[call["planner"]](inp, params[call["params"]], Variant(call["variant"]))
+        where = f"{path.name} call {n}"
+        assert tuple(map(float, got.next_waypoint)) == want.next_waypoint, where
+        assert (bool(got.reached), bool(got.stuck), int(got.candidates)) == (
+            want.reached,
+            want.stuck,
+            want.candidates,
+        )
+        assert got.notes == want.notes, where
+    assert by_id or path.name.startswith("parked_on_track"), "no call with encounters"

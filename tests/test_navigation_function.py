@@ -14,12 +14,12 @@ from hypothesis import strategies as st
 from guidance_service.encounters.types import Encounter, Role, Side, Situation
 from guidance_service.frames import body_to_ned, wrap_pi
 from guidance_service.params import ParamError, from_mapping
+from guidance_service.planners import stream_function as sf
 from guidance_service.planners._nf_rows import row_table
 from guidance_service.planners.base import PlannerInput, Variant
 from guidance_service.planners.colregs_filter import (
     ColregsFilterParams,
     algorithm2_head_on_flag,
-    colregs_filter,
     not_ahead_of_bow,
 )
 from guidance_service.planners.navigation_function import (
@@ -36,6 +36,7 @@ from guidance_service.planners.navigation_function import (
 from guidance_service.sim.scenario import validate_planner_overrides
 from guidance_service.world import Obstacle, OwnShip, Workspace
 from tests.oracles import nf_reference
+from tests.oracles.colregs_reference import colregs_filter
 
 WS = Workspace()  # 20 m x 20 m, 100 x 100 cells (Table 7.2)
 BIG = Workspace(size_m=(40.0, 40.0), cells=(200, 200))  # room for rotated scenes, same d = 0.2 m
@@ -863,7 +864,8 @@ def test_logs_in_place_by_runs_equal_the_logs_of_every_row():
 
 
 def test_batched_colregs_rules_equal_the_single_rules():
-    from guidance_service.planners import colregs_filter as cf
+    from guidance_service.planners import colregs_filter as production
+    from tests.oracles import colregs_reference as cf
 
     rng = np.random.default_rng(11)
     dn = rng.uniform(-1.5, 1.5, 57)
@@ -885,8 +887,9 @@ def test_batched_colregs_rules_equal_the_single_rules():
             states.append((state, speed))
     assert len(states) > 3
     removed = cf._ahead_of_bow_rows(bows, dn, de, 5.0)
-    for (state, speed), row in zip(states, removed, strict=True):
-        assert np.array_equal(~row, cf._not_ahead_of_bow_state(origin, dn, de, state, speed, 5.0, 2.0))
+    for (state, _speed), row in zip(states, removed, strict=True):
+        obs = Obstacle("b", state[0], state[1], state[2], state[3], state[4])
+        assert np.array_equal(~row, production.not_ahead_of_bow(origin, dn, de, obs, 5.0, 2.0))
     one = cf._ahead_of_bow_rows(bows[:1], dn, de, 5.0)  # the plain-float path
     assert np.array_equal(one, removed[:1])
 
@@ -970,7 +973,6 @@ def test_turn_away_keeps_exactly_the_headings_out_of_the_track(course, on, oe, t
 def test_overtaken_stand_on_moves_out_of_the_track_to_starboard(method):
     """A faster vessel comes up dead astern on a collision course: the stand-on own ship (Rule 17(b))
     moves out of its track, to starboard, at least the turn-away angle, never to port."""
-    from guidance_service.planners import stream_function as sf
 
     own = own_at(START, math.pi)  # heading south
     obs = (Obstacle("o", START[0] + 3.5, START[1], -0.38, 0.0, 0.8),)  # 3.5 m astern, 0.38 m/s south
@@ -979,13 +981,28 @@ def test_overtaken_stand_on_moves_out_of_the_track_to_starboard(method):
     inp = PlannerInput(WS, own, START, TARGET, obs, (enc,), 0.0, 5.0)
     if method == "nf":
         res = step(inp, P, Variant.COLREGS)
-        turn_deg = P.colregs.stand_on_turn_deg
+        turn_deg = P.colregs.stand_on.turn_deg
     else:
         sp = sf.StreamFunctionParams()
         res = sf.step(inp, sp, Variant.COLREGS)
-        turn_deg = sp.stand_on_turn_deg
+        turn_deg = sp.stand_on.turn_deg
     assert res.candidates > 0
     assert any("Rule 17(b) stand-on acts" in n for n in res.notes) or method == "sf"
     d = sub(res.next_waypoint, START)
     turn = wrap_pi(math.atan2(d[1], d[0]) - math.pi)  # + = starboard (west when heading south)
     assert turn >= math.radians(turn_deg) - 1e-9, res.notes  # off its course = off own course here
+
+
+def test_renamed_stand_on_keys_fail_naming_the_new_key():
+    """The stand-on action's keys moved into one record (StandOnParams) for both planners; the old
+    flat keys are rejected with the new key named, and the new keys set it."""
+    with pytest.raises(
+        ParamError, match=r"nf\.colregs\.stand_on_turn_deg: renamed: use nf\.colregs\.stand_on\.turn_deg"
+    ):
+        from_mapping(NavigationFunctionParams, {"colregs": {"stand_on_turn_deg": 20.0}}, "nf")
+    with pytest.raises(ParamError, match=r"sf\.stand_on_tcpa_s: renamed: use sf\.stand_on\.act_tcpa_s"):
+        from_mapping(sf.StreamFunctionParams, {"stand_on_tcpa_s": 10.0}, "sf")
+    p = from_mapping(NavigationFunctionParams, {"colregs": {"stand_on": {"turn_deg": 20.0}}}, "nf")
+    q = from_mapping(sf.StreamFunctionParams, {"stand_on": {"act_margin": 1.5}}, "sf")
+    assert p.colregs.stand_on.turn_deg == 20.0 and q.stand_on.act_margin == 1.5
+    assert type(p.colregs.stand_on) is type(q.stand_on)

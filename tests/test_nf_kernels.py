@@ -237,7 +237,7 @@ def test_colregs_compiled_equals_filter_bits(encs, course, side, mask_bits, dt):
     """The kernel of the COLREGs rules (navigation_function._colregs_compiled) against
     colregs_filter_bits: the same allowed set and notes, for every situation/role, moving and
     still obstacles, ties in the order, empty and full starting sets."""
-    from guidance_service.planners import colregs_filter as cf
+    from tests.oracles import colregs_reference as cf
 
     cp = cf.ColregsFilterParams(overtaking_side=side)
     rows = row_table(5, _WS.d_x, _WS.d_y, 4)
@@ -261,6 +261,7 @@ def test_colregs_compiled_equals_filter_bits(encs, course, side, mask_bits, dt):
     )  # fmt: skip
     got = allowed.copy()
     notes: list[str] = []
-    nf._colregs_compiled(inp, arrays.values, pc, course, dt, cp, rows, got, notes)
+    index = inp.encounter_index
+    nf._colregs_compiled(encounters, index, 0.0, arrays.values, pc, course, dt, cp, rows, got, notes)
     assert notes == want_notes
     assert np.array_equal(got, cf.bits_mask(want_bits, m1))

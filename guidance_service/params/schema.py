@@ -151,6 +151,10 @@ def from_mapping(cls: type[T], data: Mapping[str, Any], prefix: str = "") -> T:
     for name, value in data.items():
         key = f"{prefix}.{name}" if prefix else str(name)
         if name not in fields:
+            renamed = getattr(cls, "RENAMED_KEYS", {}).get(name)
+            if renamed is not None:
+                new = f"{prefix}.{renamed}" if prefix else renamed
+                raise ParamError(key, f"renamed: use {new}")
             allowed = ", ".join(sorted(fields))
             raise ParamError(key, f"unknown key (allowed: {allowed})")
         kwargs[name] = _convert(key, hints[name], value, fields[name].metadata)

@@ -393,7 +393,8 @@ def colregs_rules(
     cone_limit: float,
     los_overtaking: bool,
 ) -> tuple[int, np.ndarray, int]:
-    """``colregs_filter.colregs_filter_bits`` for the rows ``index`` of the ring features
+    """The decision module's rules (reference: ``tests/oracles/colregs_reference.colregs_filter_bits``)
+    for the rows ``index`` of the ring features
     ``feat`` (candidates ``(dn, de) = feat[r, 0:2]``, ``|offset| = feat[r, 6]``): the acted-on
     encounters as rows of ``enc`` (kind: 0 head-on, 1 crossing give-way, 2 overtaking, 3
     stand-on, 4 no rule; TCPA, distance, CPA, relative bearing, the obstacle's row in

@@ -44,7 +44,7 @@ Step (section 5.1.3), per call:
 3. Target: when the target is within Chebyshev ``n_r`` of ``p_c`` and passes the same obstacle
    checks, it is chosen (``reached = True``), whatever the COLREGs rules say.
 4. ``Variant.COLREGS`` only: the decision module
-   (:func:`~guidance_service.planners.colregs_filter.colregs_filter`, the generalised
+   (the rules of :mod:`~guidance_service.planners.colregs_filter`, the generalised
    Algorithm 2, driven by ``PlannerInput.encounters``), then the delta U conditions of (5.6),
    with delta U of (5.4) over ``step_dt_s``. R is measured from the obstacle centre, as in
    (5.6) (``|p - p_i| <= R``; with Table 7.3, R = 2 m against r_i = 1.5 m)::
@@ -99,20 +99,17 @@ from guidance_service.encounters.types import Encounter, Role, Situation
 from guidance_service.params.schema import ParamError, field_spec
 from guidance_service.planners import _nf_kernels as _nfk
 from guidance_service.planners._nf_rows import Ring, Rows, row_table, single_ring
-from guidance_service.planners.base import PlannerInput, PlannerStep, Variant, encounter_states
+from guidance_service.planners.base import PlannerInput, PlannerStep, Variant
 from guidance_service.planners.colregs_filter import (
     ColregsFilterParams,
     acted_on,
-    bits_mask,
-    colregs_filter_bits,
-    mask_bits,
     must_act,
     narrow_mask,
     turn_away_side,
 )
 from guidance_service.planners.registry import Registration, register
 from guidance_service.world import Obstacle, Workspace
-from guidance_service.world.obstacles import ObstacleArrays
+from guidance_service.world.obstacles import ObstacleArrays, obstacle_values
 
 #: Table 7.3 kappa for thesis scenarios 1-8.
 TABLE_7_3_KAPPA = (1.6, 1.6, 2.2, 2.2, 3.8, 3.8, 4.8, 5.4)
@@ -856,18 +853,9 @@ def _step_compiled(
 
     if colregs:
         if inp.encounters:
-            obstacles = inp.obstacles
-            if len(inp.encounter_index) == len(inp.encounters) and isinstance(obstacles, ObstacleArrays):
-                _colregs_compiled(inp, obstacles.values, pc, course, dt, params.colregs, rows, allowed, notes)
-            else:
-                active, states = encounter_states(inp, acted_on)
-                if active:
-                    bits, rule_notes = colregs_filter_bits(
-                        pc, rows.dn, rows.de, course, active, states, dt, params.colregs, mask_bits(allowed),
-                        ring.reach_sq_m, inp.own.speed_mps,
-                    )  # fmt: skip
-                    allowed = bits_mask(bits, m + 1)
-                    notes.extend(rule_notes)
+            encs, index, values = _encounter_rows(inp, notes)
+            cp, speed = params.colregs, inp.own.speed_mps
+            _colregs_compiled(encs, index, speed, values, pc, course, dt, cp, rows, allowed, notes)
         if any_conflict and dt > 0.0:
             sq_n, inside_n = _nfk.next_sq(ring.feat, rows.index, rel, dt, params.obstacle_radius_m)
             np.log(sq_n, out=sq_n)
@@ -884,7 +872,7 @@ def _step_compiled(
     )
 
 
-#: the notes of :func:`_nfk.colregs_rules`' rule codes (as ``colregs_filter_bits`` writes them)
+#: the notes of :func:`_nfk.colregs_rules`' rule codes
 _RULE_NAMES = {
     _nfk.R14_LOS: "Rule 14 starboard of line of sight",
     _nfk.R15_LOS: "Rule 15 starboard of line of sight",
@@ -899,7 +887,7 @@ _RULE_NAMES = {
 
 def _encounter_kinds() -> dict[tuple[Situation, Role], int]:
     """``(situation, role)`` -> the rule kind of :func:`_nfk.colregs_rules` (0 head-on, 1 crossing
-    give-way, 2 overtaking, 3 stand-on, 4 none), the branches of ``colregs_filter_bits``."""
+    give-way, 2 overtaking, 3 stand-on, 4 none)."""
     out = {}
     for sit in Situation:
         for role in Role:
@@ -922,8 +910,35 @@ _SIT_NONE = Situation.NONE
 _ROLE_NONE = Role.NONE
 
 
+def _encounter_rows(
+    inp: PlannerInput, notes: list[str]
+) -> tuple[Sequence[Encounter], Sequence[int], np.ndarray]:
+    """The encounters, their obstacles' rows and the ``(N, 5)`` obstacle table for
+    :func:`_colregs_compiled`: ``encounter_index`` into ``ObstacleArrays.values`` when given, else
+    the obstacles' columns with each encounter's obstacle looked up by id (the last with that id;
+    an acted-on encounter without an obstacle is noted and ignored)."""
+    encounters = inp.encounters
+    obstacles = inp.obstacles
+    index = inp.encounter_index
+    if len(index) == len(encounters):
+        return encounters, index, obstacle_values(obstacles)
+    ids = {o.id: k for k, o in enumerate(obstacles)}
+    kept: list[Encounter] = []
+    rows: list[int] = []
+    for e in encounters:
+        k = ids.get(e.obstacle_id)
+        if k is not None:
+            kept.append(e)
+            rows.append(k)
+        elif acted_on(e):
+            notes.append(f"{e.obstacle_id}: encounter without obstacle, ignored")
+    return kept, rows, obstacle_values(obstacles)
+
+
 def _colregs_compiled(
-    inp: PlannerInput,
+    encounters: Sequence[Encounter],
+    encounter_index: Sequence[int],
+    own_speed: float,
     values: np.ndarray,
     pc: tuple[float, float],
     course: float,
@@ -933,16 +948,16 @@ def _colregs_compiled(
     allowed: np.ndarray,
     notes: list[str],
 ) -> None:
-    """``colregs_filter_bits`` over the acted-on encounters (:func:`acted_on`) whose obstacles
-    are the rows ``inp.encounter_index`` of ``values`` (``ObstacleArrays.values``), in the kernel
-    :func:`_nfk.colregs_rules`: ``allowed`` narrowed in place, the notes appended (the same
-    rules, order and notes)."""
+    """The COLREGs rules (module docstring) over the acted-on encounters (:func:`acted_on`) whose
+    obstacles are the rows ``encounter_index`` of ``values`` (the ``(N, 5)`` obstacle table), in
+    the kernel :func:`_nfk.colregs_rules`: ``allowed`` narrowed in place, the notes appended.
+    The one implementation of the decision module's rules (``tests/oracles/colregs_reference.py``
+    is its reference)."""
     kinds = _KINDS
     flat: list[float] = []
     active: list[Encounter] = []
-    own_speed = inp.own.speed_mps
     min_speed = max(cp.min_course_speed_mps, 1e-9)
-    for e, k in zip(inp.encounters, inp.encounter_index, strict=True):
+    for e, k in zip(encounters, encounter_index, strict=True):
         sit = e.situation
         if sit is not _SIT_NONE:
             role = e.role
@@ -961,13 +976,13 @@ def _colregs_compiled(
                 flat += (kind, e.tcpa_s, e.distance_m, e.cpa_m, e.relative_bearing_rad, k, act, wn, we)
     if not active:
         return
-    if not values.flags.c_contiguous:  # the one signature: C-contiguous, read-only
+    if not values.flags.c_contiguous or values.flags.writeable:  # the one signature: C-contiguous, read-only
         values = np.ascontiguousarray(values)
         values.flags.writeable = False
     _, events, ne = _nfk.colregs_rules(
         rows.ring.feat, rows.index, allowed, np.array(flat).reshape(len(active), 9), values, pc[0], pc[1],
         math.cos(course), math.sin(course), dt, rows.ring.reach_sq_m, min_speed,
-        cp.safety_cpa_m, math.sin(math.radians(cp.stand_on_turn_deg)), math.cos(cp.stand_on_half_angle_rad),
+        cp.safety_cpa_m, math.sin(math.radians(cp.stand_on.turn_deg)), math.cos(cp.stand_on_half_angle_rad),
         cp.overtaking_side == "starboard",
     )  # fmt: skip
     if not ne:

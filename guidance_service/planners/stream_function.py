@@ -123,7 +123,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import NamedTuple
+from typing import ClassVar, NamedTuple
 
 import numpy as np
 
@@ -133,7 +133,11 @@ from guidance_service.params.schema import ParamError, field_spec
 from guidance_service.planners import _sf_kernels as _k
 from guidance_service.planners.base import PlannerInput, PlannerStep, Variant, encounter_states
 from guidance_service.planners.colregs_filter import (
+    STAND_ON_RENAMED,
+    StandOnParams,
     acted_on,
+    bow_line,
+    crosses_ahead,
     no_port_turn,
     stand_on_acts,
     turn_away,
@@ -153,6 +157,8 @@ _TINY = 1e-18
 @dataclass(frozen=True, slots=True)
 class StreamFunctionParams:
     """Tuning of the stream-function planner (Table 7.4 defaults where the thesis has them)."""
+
+    RENAMED_KEYS: ClassVar[dict[str, str]] = {**STAND_ON_RENAMED, "stand_on_tcpa_s": "stand_on.act_tcpa_s"}
 
     vortex: tuple[float, ...] = field_spec(
         (),
@@ -192,23 +198,7 @@ class StreamFunctionParams:
     stand_on_cpa_factor: float = field_spec(
         1.0, lo=0.0, doc="Rule 17(b): the stand-on vessel acts when cpa < factor * a ..."
     )
-    stand_on_tcpa_s: float = field_spec(
-        20.0, lo=0.0, unit="s", doc="... and 0 <= tcpa <= this and <= the time the action needs"
-    )
-    stand_on_turn_deg: float = field_spec(
-        30.0,
-        lo=0.0,
-        hi=90.0,
-        lo_open=True,
-        unit="deg",
-        doc="Rule 17(b): the action is a turn at least this far away from the other vessel's track",
-    )
-    stand_on_turn_rate_deg_s: float = field_spec(
-        10.0, lo=0.0, unit="deg/s", doc="own turning rate used for the time the action needs (0: instant)"
-    )
-    stand_on_act_margin: float = field_spec(
-        1.3, lo=1.0, doc="Rule 17(b): act when the TCPA is below this times the time the action needs"
-    )
+    stand_on: StandOnParams = field_spec(StandOnParams(), doc="Rule 17(b) action (StandOnParams)")
     give_way_not_ahead: bool = field_spec(
         True, doc="Rules 13/15: drop candidates crossing a stand-on vessel's course line ahead of its bow"
     )
@@ -692,11 +682,11 @@ def _apply_rules(
     origin_n, origin_e = inp.current_waypoint
     bow_ok = params.give_way_not_ahead
     cf = params.circle_factor
-    so_cpa, so_tcpa = params.stand_on_cpa_factor, params.stand_on_tcpa_s
+    so_cpa, so_tcpa = params.stand_on_cpa_factor, params.stand_on.act_tcpa_s
     own_speed = inp.own.speed_mps
-    turn = math.radians(params.stand_on_turn_deg)
-    turn_rate = math.radians(params.stand_on_turn_rate_deg_s)
-    margin = params.stand_on_act_margin
+    turn = math.radians(params.stand_on.turn_deg)
+    turn_rate = math.radians(params.stand_on.turn_rate_deg_s)
+    margin = params.stand_on.act_margin
     sin_turn = math.sin(turn)
     overtaken, crossing, overtaking, stand_on = (
         Situation.OVERTAKEN,
@@ -772,36 +762,25 @@ def _apply_rules(
             if kept < 0:
                 allowed = admissible.tolist()
                 kept = allowed.count(True)
-            # colregs_filter._not_ahead_of_bow_state: the same operations, along-track distance
-            # only where the segment crosses the course line
-            un = state[2] / speed
-            ue = state[3] / speed
-            rn0 = origin_n - state[0]
-            re0 = origin_e - state[1]
-            c0 = un * re0 - ue * rn0
+            # colregs_filter.bow_line / crosses_ahead (the one not-ahead-of-bow rule), evaluated
+            # only at the still allowed candidates
             if reach < 0.0:
                 if not step_vec.size:
                     reach = 0.0
                 else:
                     reach = float((np.abs(step_vec) if step_len is None else step_len).max())
-            if abs(c0) > reach or c0 == 0.0 or c0 != c0:  # keeps every candidate
+            line = bow_line(origin_n, origin_e, state, speed, reach)
+            if line is None:  # keeps every candidate
                 if not kept:
                     notes.append(f"{enc.obstacle_id}: {_bow_rule(sit)} would remove all candidates, skipped")
                 continue
             name = _bow_rule(sit)
             if not dn_l:
                 dn_l, de_l = dn.tolist(), de.tolist()
-            removed = []
-            pos_side = c0 > 0.0
             dt_s = inp.step_dt_s
-            for j, ok in enumerate(allowed):  # the still allowed candidates whose segment crosses the line
-                if ok:
-                    c1 = c0 + (un * de_l[j] - ue * dn_l[j])
-                    if c1 <= 0.0 if pos_side else c1 >= 0.0:
-                        s = min(max(c0 / (c0 - c1), 0.0), 1.0)
-                        along = un * (rn0 + s * dn_l[j]) + ue * (re0 + s * de_l[j]) - s * speed * dt_s
-                        if along > 0.0:
-                            removed.append(j)
+            removed = [
+                j for j, ok in enumerate(allowed) if ok and crosses_ahead(line, dn_l[j], de_l[j], dt_s)
+            ]
         else:
             continue
         k = kept - len(removed)

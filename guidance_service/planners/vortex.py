@@ -44,7 +44,7 @@ Rules applied (the encounter's situation and role come from the assessment):
   already on (obstacle on the port bow or dead ahead -> pass it to port = starboard sign).
 * Stand-on (crossing stand-on, overtaken; Rule 17(a)): no vortex, keep course, unless Rule 17(b)
   applies (:func:`stand_on_acts`: ``cpa < stand_on_cpa_factor * a`` and the TCPA within the time
-  the action needs, capped at ``stand_on_tcpa_s``): then the sign
+  the action needs, capped at ``stand_on.act_tcpa_s``): then the sign
   that deflects own ship to starboard (never to port for a vessel on own port side).
 * Static obstacles (speed below ``static_speed_mps``), encounters without risk of collision,
   obstacles without an encounter: no vortex (the circle theorem alone keeps the flow out).
@@ -150,10 +150,10 @@ def stand_on_acts_radius(
         encounter.tcpa_s,
         params.stand_on_cpa_factor * params.circle_radius(radius_m),
         own_speed_mps,
-        math.radians(params.stand_on_turn_deg),
-        math.radians(params.stand_on_turn_rate_deg_s),
-        params.stand_on_act_margin,
-        params.stand_on_tcpa_s,
+        math.radians(params.stand_on.turn_deg),
+        math.radians(params.stand_on.turn_rate_deg_s),
+        params.stand_on.act_margin,
+        params.stand_on.act_tcpa_s,
         lead_s,
     )
 
@@ -269,11 +269,11 @@ def choice_list(
     :func:`_choice` bit for bit."""
     static = params.static_speed_mps
     cf = params.circle_factor
-    so_cpa, so_tcpa = params.stand_on_cpa_factor, params.stand_on_tcpa_s
+    so_cpa, so_tcpa = params.stand_on_cpa_factor, params.stand_on.act_tcpa_s
     own_speed = own.speed_mps
-    turn = math.radians(params.stand_on_turn_deg)
-    turn_rate = math.radians(params.stand_on_turn_rate_deg_s)
-    margin = params.stand_on_act_margin
+    turn = math.radians(params.stand_on.turn_deg)
+    turn_rate = math.radians(params.stand_on.turn_rate_deg_s)
+    margin = params.stand_on.act_margin
     gain, vmin, vmax = params.vortex_gain, params.vortex_min, params.vortex_max
     tn, te = target
     on, oe = own.north_m, own.east_m

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import typing
 from typing import Any
 
 import numpy as np
@@ -86,9 +87,25 @@ def encode_call(
     }
 
 
+def _migrate(cls: type, values: dict) -> dict:
+    """Old flat keys of a recorded parameter table moved to their record (``cls.RENAMED_KEYS``,
+    e.g. ``stand_on_turn_deg`` -> ``stand_on.turn_deg``), nested tables migrated likewise."""
+    out = dict(values)
+    renamed = getattr(cls, "RENAMED_KEYS", {})
+    for old, new in renamed.items():
+        if old in out:
+            head, leaf = new.split(".")
+            out.setdefault(head, {})[leaf] = out.pop(old)
+    hints = typing.get_type_hints(cls)
+    for f in dataclasses.fields(cls):
+        if dataclasses.is_dataclass(hints[f.name]) and isinstance(out.get(f.name), dict):
+            out[f.name] = _migrate(hints[f.name], out[f.name])
+    return out
+
+
 def decode_params(entry: dict) -> Any:
     cls = PARAMS[entry["planner"]]
-    return from_mapping(cls, entry["values"], entry["planner"])
+    return from_mapping(cls, _migrate(cls, entry["values"]), entry["planner"])
 
 
 def decode_input(d: dict) -> PlannerInput:

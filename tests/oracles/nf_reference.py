@@ -14,13 +14,7 @@ import numpy as np
 
 from guidance_service.planners._nf_rows import Rows, single_ring
 from guidance_service.planners.base import PlannerInput, PlannerStep, Variant, encounter_states
-from guidance_service.planners.colregs_filter import (
-    acted_on,
-    acted_on_positions,
-    bits_mask,
-    colregs_filter_bits,
-    mask_bits,
-)
+from guidance_service.planners.colregs_filter import acted_on
 from guidance_service.planners.navigation_function import (
     NavigationFunctionParams,
     _clearance,
@@ -37,6 +31,7 @@ from guidance_service.planners.navigation_function import (
     boundary_radius_m,
 )
 from guidance_service.world.obstacles import ObstacleArrays
+from tests.oracles.colregs_reference import acted_on_positions, bits_mask, colregs_filter_bits, mask_bits
 
 #: from this many obstacles on, the step's logs are taken in place in the matrix product
 MANY = 128

@@ -46,6 +46,7 @@ TIERS: dict[str, str] = {
     "test_daemon_config": UNIT,
     "test_daemon_loop": UNIT,
     "test_dashboard_view_model": UNIT,
+    "test_duties": UNIT,
     "test_encounters": UNIT,
     "test_evaluation_checks": UNIT,
     "test_evaluation_evaluate": UNIT,

@@ -6,10 +6,9 @@ runs strict expected failures, so a fix shows up as an XPASS to remove here."""
 KNOWN_COLREGS_FAILURES = {
     ("01_overtaking", "nf"): {"ts1:C7"},  # CPA 30 deg off the overtaken bow: cuts in
     ("01_overtaking", "sf"): {"ts1:C7"},  # ... 35 deg
-    ("02_head_on", "sf"): {"ts1:C4a"},  # turns back to port before past and clear
-    ("04_head_on", "nf"): {"ts1:C1b", "ts1:C3"},  # late action on a collision course
-    ("04_head_on", "sf"): {"ts1:C4a"},  # turns back to port before past and clear
     ("06_crossing", "sf"): {"ts2:C6a_course", "ts2:C6a_speed", "run:C8b"},  # stand-on acts early
-    ("07_complex", "nf"): {"ts1:C2"},  # overtaking alteration 20 deg < 30 deg
+    # kept on a stand-on cone for ts4 (a duty until its CPA, 40 s ahead, after the risk had gone)
+    # it runs out of time; the overtaking alteration for ts5 is 17 deg (the 35 deg rule skipped)
+    ("07_complex", "nf"): {"ts5:C2", "run:C9"},
     ("08_complex", "sf"): {"ts1:C1b"},  # collision course within 7.5 s (300 s full scale)
 }

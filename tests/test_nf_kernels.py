@@ -225,6 +225,8 @@ _ALL_KINDS = [(s, r) for s in Situation for r in Role]
             st.sampled_from([0.0, 0.005, 0.1, -0.2]),
             st.sampled_from([0.0, 0.1, -0.15]),
             st.sampled_from([1.0, 2.0, 2.0, 5.0]),  # distance (ties)
+            st.sampled_from([math.nan, math.nan, 0.0, 1.2, -2.5]),  # onset course of a duty
+            st.sampled_from([0.0, 0.0, 0.6, -0.6, 0.3]),  # give-way alteration still required
         ),
         max_size=12,
     ),
@@ -255,13 +257,19 @@ def test_colregs_compiled_equals_filter_bits(encs, course, side, mask_bits, dt):
                        encounters, 0.0, dt, tuple(range(len(encs))))  # fmt: skip
     pc = (0.3, -0.2)
     active, positions = cf.acted_on_positions(encounters, inp.encounter_index)
+    onsets = tuple(e[10] for e in encs)
+    alts = tuple(e[11] for e in encs)
+    acted = [onsets[k] for k in positions]
+    acted_alts = [alts[k] for k in positions]
     want_bits, want_notes = cf.colregs_filter_bits(
         pc, rows.dn, rows.de, course, active, arrays.states(positions), dt, cp, cf.mask_bits(allowed),
-        rows.ring.reach_sq_m,
+        rows.ring.reach_sq_m, 0.0, acted, acted_alts,
     )  # fmt: skip
     got = allowed.copy()
     notes: list[str] = []
     index = inp.encounter_index
-    nf._colregs_compiled(encounters, index, 0.0, arrays.values, pc, course, dt, cp, rows, got, notes)
+    nf._colregs_compiled(
+        encounters, index, 0.0, arrays.values, pc, course, dt, cp, rows, got, notes, onsets, alts
+    )
     assert notes == want_notes
     assert np.array_equal(got, cf.bits_mask(want_bits, m1))

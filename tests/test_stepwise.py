@@ -167,3 +167,22 @@ def test_planner_warm_up_compiles_the_kernels_for_one_signature_each():
         compiled = [k for k in kernels if k.signatures]
         assert compiled, mod.__name__
         assert all(len(k.signatures) == 1 for k in compiled), mod.__name__
+
+
+@pytest.mark.parametrize("method", ["nf", "sf"])
+def test_a_duty_is_remembered_with_the_onset_course_in_the_guidance_state(method):
+    """A head-on vessel ahead (own ship heading south, pi): the first plan opens a
+    duty with own course then; later plans keep that onset course while own ship has turned, and
+    the duties off (guidance.duties.enabled = false) keep none."""
+    from dataclasses import replace
+
+    head_on = (Obstacle("h", -4.0, 0.0, 0.2, 0.0, 1.0),)
+    p = GuidanceParams(method=method)
+    g = stepwise.plan_next(stepwise.start(START, TARGET), p, WS, 0.0, OWN, 0.0, head_on)
+    duty = g.duties["h"]
+    assert duty.role.value == "give_way" and duty.onset_course_rad == pytest.approx(OWN.course_rad)
+    turned = OwnShip(8.0, 0.0, math.pi - 0.6, -0.2 * math.cos(0.6), 0.2 * math.sin(0.6))
+    g2 = stepwise.plan_next(g, p, WS, 4.0, turned, 1.0, head_on)
+    assert g2.duties["h"].onset_course_rad == duty.onset_course_rad
+    off = replace(p, duties=replace(p.duties, enabled=False))
+    assert stepwise.plan_next(stepwise.start(START, TARGET), off, WS, 0.0, OWN, 0.0, head_on).duties == {}

@@ -36,6 +36,11 @@ is closer than ``min_final_leg_m`` to the target, the planner is asked again wit
 just reaches the target and, if it takes it (its own collision checks), the target replaces
 the waypoint.
 
+**Duties.** The planners see the encounters after
+:func:`~guidance_service.encounters.duties.update_duties`: an encounter's role and own course at
+its onset are remembered (``GuidanceState.duties``) until the other vessel is past and clear, and
+handed to the planners as the encounter's situation and role and ``PlannerInput.onset_courses``.
+
 **Stuck planner fallback.** A planner step is *stuck* when it flags ``stuck`` (a local minimum
 or saddle of the potential, a stagnation point of the flow) or does not move. Then, for this
 step only, the planners of ``GuidanceParams.fallback`` (unset: the method's registered
@@ -54,6 +59,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 from guidance_service.encounters.assessment import assess_indexed
+from guidance_service.encounters.duties import Duty, DutyParams, update_duties
 from guidance_service.encounters.params import EncounterParams
 from guidance_service.encounters.types import Encounter
 from guidance_service.params.schema import ParamError, field_spec
@@ -88,6 +94,7 @@ class GuidanceParams:
     nf: nf.NavigationFunctionParams = field_spec(nf.NavigationFunctionParams(), doc="Table 7.3")
     sf: sf.StreamFunctionParams = field_spec(sf.StreamFunctionParams(), doc="Table 7.4")
     encounter: EncounterParams = field_spec(EncounterParams(), doc="encounter assessment")
+    duties: DutyParams = field_spec(DutyParams(), doc="duties that last until past and clear")
     path: PathParams = field_spec(PathParams(), doc="Bézier path generation (section 5.3)")
     max_waypoints: int = field_spec(
         2000, lo=2, hi=1_000_000, doc="stop planning after this many waypoints (a bound, not a goal)"
@@ -177,6 +184,9 @@ class GuidanceState:
     qp_fallbacks: int = 0
     stuck_fallbacks: int = 0
     last_event: PlanEvent | None = None
+    duties: Mapping[str, Duty] = field(default_factory=dict)
+    """Each encounter's role and own course at its onset, until past and clear
+    (:func:`~guidance_service.encounters.duties.update_duties`)."""
 
     @property
     def next_waypoint(self) -> Point:
@@ -329,6 +339,8 @@ def plan_next(
     encounters, positions = assess_indexed(
         own_then, obs_then, params.encounter, state.encounters, safety_margin_m=params.risk_margin_m
     )
+    view = update_duties(state.duties, encounters, own_then.course_rad, t_plan, params.duties)
+    duties = view.duties
     current = state.waypoints[-1] if state.path is None else state.path.end_point
     planner = params.planner
     planner_params = planner.params_of(params)
@@ -340,10 +352,12 @@ def plan_next(
         current_waypoint=current,
         target=state.target,
         obstacles=obs_then,
-        encounters=encounters,
+        encounters=view.encounters,
         time_s=t_plan,
         step_dt_s=step_dt,
         encounter_index=positions,
+        onset_courses=view.onset_courses,
+        alterations=view.alterations,
     )
     step = planner.step(inp, planner_params)
     stuck_note: str | None = None
@@ -359,6 +373,7 @@ def plan_next(
             encounters={e.obstacle_id: e for e in encounters},
             planner_steps=state.planner_steps + 1,
             stuck_fallbacks=state.stuck_fallbacks + (stuck_note is not None),
+            duties=duties,
         )
     prev: BezierCurve | None = state.path.segments[-1] if state.path is not None else None
     seg = plan_segment(prev, current, nxt, params.path)
@@ -384,6 +399,7 @@ def plan_next(
         qp_fallbacks=state.qp_fallbacks + (seg.fallback_reason is not None),
         stuck_fallbacks=state.stuck_fallbacks + (stuck_note is not None),
         last_event=event,
+        duties=duties,
     )
 
 

@@ -363,15 +363,19 @@ def warm_up() -> None:
     values = np.array([[1.0, 0.5, -0.1, 0.0, 0.5], [2.0, -1.0, 0.0, 0.1, 0.5]])
     values.flags.writeable = False  # as ObstacleArrays.values
     enc = np.array(
-        [[1.0, 5.0, 2.0, 1.0, 0.1, 0.0, 0.0, 0.0, 0.0], [3.0, 3.0, 2.5, 3.0, -0.1, 1.0, 2.0, 1.0, 0.0]]
+        [
+            [1.0, 5.0, 2.0, 1.0, 0.1, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.6],
+            [3.0, 3.0, 2.5, 3.0, -0.1, 1.0, 2.0, 1.0, 0.0, math.nan, math.nan, 0.0],
+        ]
     )
     colregs_rules(ring.feat, rows.index, free, enc, values, 0.0, 0.0, 1.0, 0.0, 1.0, 1.5, 0.01, 2.5,
-                  0.5, 0.99, True)  # fmt: skip
+                  0.5, 0.99, True, 0.98)  # fmt: skip
 
 
 #: :func:`colregs_rules` event codes: the two notes, then the rules (their names in
 #: ``navigation_function._RULE_NAMES``)
-ACTS, SUSPENDED, R14_LOS, R15_LOS, R15_BOW, R13_BOW, R13_LOS, R17C_PORT, R17A_CONE, R17B_AWAY = range(10)
+(ACTS, SUSPENDED, R14_LOS, R15_LOS, R15_BOW, R13_BOW, R13_LOS, R17C_PORT, R17A_CONE, R17B_AWAY, R8D_ONSET,
+ R8B_SUBST) = range(12)  # fmt: skip
 
 
 @_jit
@@ -392,6 +396,7 @@ def colregs_rules(
     sin_turn: float,
     cone_limit: float,
     los_overtaking: bool,
+    cos_band: float,
 ) -> tuple[int, np.ndarray, int]:
     """The decision module's rules (reference: ``tests/oracles/colregs_reference.colregs_filter_bits``)
     for the rows ``index`` of the ring features
@@ -400,7 +405,12 @@ def colregs_rules(
     stand-on, 4 no rule; TCPA, distance, CPA, relative bearing, the obstacle's row in
     ``values``, the ``(N, 5)`` ObstacleArrays table; for a stand-on row the Rule 17(b) decision
     made by ``colregs_filter.stand_on_acts`` (0 stand on, 1 act, 2 act and turn away) and the
-    turn-away direction, the side times the other's unit course), applied most urgent first (a stable sort on
+    turn-away direction, the side times the other's unit course; the cosine and sine of own course
+    at the onset of the encounter's duty, ``nan`` without one: then the head-on and crossing give-way
+    rows also keep no candidate to port of it (``R8D_ONSET``) and the stand-on cone is about it while
+    own course is within ``acos(cos_band)`` of it; the give-way alteration still required from
+    it, ``R8B_SUBST``: at least that angle to starboard, ``< 0``: its magnitude to either side, 0:
+    none), applied most urgent first (a stable sort on
     the same keys), each rule that would empty ``allowed`` skipped. ``allowed`` is narrowed in
     place; returns the number kept and the events ``(encounter row, code, value)`` that make
     notes (``value``: candidates removed, or -1 when skipped), in order, and their count. The
@@ -412,7 +422,7 @@ def colregs_rules(
     for r in range(n):
         if allowed[r]:
             kept += 1
-    events = np.zeros((3 * k + 1, 3), dtype=np.int64)
+    events = np.zeros((4 * k + 1, 3), dtype=np.int64)
     ne = 0
     # the order: (stand-on, TCPA (past: inf), distance), stable (insertion sort, Python's tuple <)
     order = np.arange(k)
@@ -444,7 +454,7 @@ def colregs_rules(
         if enc[i, 0] <= 2.0 and enc[i, 3] < safety:
             giving_way = True
     rule = np.empty(n, dtype=np.bool_)
-    plan = np.empty(3, dtype=np.int64)
+    plan = np.empty(4, dtype=np.int64)
     for a in range(k):
         i = order[a]
         kind = enc[i, 0]
@@ -457,10 +467,26 @@ def colregs_rules(
         los_e = (o_e + o_ve * horizon) - o_e0
         forward = los_n * cos_c + los_e * sin_c > 0.0
         np_ = 0  # the rules of this encounter, in order
+        # own course at the onset of the duty (columns 9, 10: cos, sin; nan: no duty): the
+        # reference of the keep-course cone and the no-port rules
+        onset = enc[i, 9] == enc[i, 9]
+        cos_r = enc[i, 9] if onset else cos_c
+        sin_r = enc[i, 10] if onset else sin_c
+        # the keep-course cone: about the onset course while own course is within the band of it
+        # (drift corrected), else about own course (an action taken is kept)
+        near = onset and cos_c * cos_r + sin_c * sin_r >= cos_band
+        cos_k = cos_r if near else cos_c
+        sin_k = sin_r if near else sin_c
         if kind == 0.0:
             if forward:
                 plan[0] = R14_LOS
                 np_ = 1
+            if onset:
+                plan[np_] = R8D_ONSET
+                np_ += 1
+            if onset and enc[i, 11] != 0.0:
+                plan[np_] = R8B_SUBST
+                np_ += 1
         elif kind == 1.0:
             if forward:
                 plan[np_] = R15_LOS
@@ -468,12 +494,21 @@ def colregs_rules(
             if math.hypot(o_vn, o_ve) >= min_speed:
                 plan[np_] = R15_BOW
                 np_ += 1
+            if onset:
+                plan[np_] = R8D_ONSET
+                np_ += 1
+            if onset and enc[i, 11] != 0.0:
+                plan[np_] = R8B_SUBST
+                np_ += 1
         elif kind == 2.0:
             if math.hypot(o_vn, o_ve) >= min_speed:
                 plan[np_] = R13_BOW
                 np_ += 1
             if forward and los_overtaking:
                 plan[np_] = R13_LOS
+                np_ += 1
+            if onset and enc[i, 11] != 0.0:
+                plan[np_] = R8B_SUBST
                 np_ += 1
         elif kind == 3.0:
             if enc[i, 6] > 0.0:  # Rule 17(b), decided by the caller
@@ -536,6 +571,19 @@ def colregs_rules(
                 for r in range(n):
                     q = index[r]
                     rule[r] = wn * feat[q, 1] - we * feat[q, 0] >= sin_turn * feat[q, 6] - 1e-9
+            elif code == R8D_ONSET:
+                for r in range(n):
+                    q = index[r]
+                    rule[r] = cos_r * feat[q, 1] - sin_r * feat[q, 0] >= -1e-9 * feat[q, 6]
+            elif code == R8B_SUBST:  # at least |alt| off the onset course (alt < 0: either side)
+                alt = enc[i, 11]
+                sin_a = math.sin(abs(alt))
+                for r in range(n):
+                    q = index[r]
+                    cross = cos_r * feat[q, 1] - sin_r * feat[q, 0]
+                    if alt < 0.0:
+                        cross = abs(cross)
+                    rule[r] = cross >= sin_a * feat[q, 6] - 1e-9
             elif code == R17C_PORT:
                 for r in range(n):
                     q = index[r]
@@ -547,7 +595,7 @@ def colregs_rules(
                     if allowed[r]:
                         q = index[r]
                         length = feat[q, 6]
-                        c = (cos_c * feat[q, 0] + sin_c * feat[q, 1]) / (length if length > 0.0 else 1.0)
+                        c = (cos_k * feat[q, 0] + sin_k * feat[q, 1]) / (length if length > 0.0 else 1.0)
                         if c > mx:
                             mx = c
                 if kept and mx < lim:
@@ -555,7 +603,7 @@ def colregs_rules(
                 for r in range(n):
                     q = index[r]
                     length = feat[q, 6]
-                    c = (cos_c * feat[q, 0] + sin_c * feat[q, 1]) / (length if length > 0.0 else 1.0)
+                    c = (cos_k * feat[q, 0] + sin_k * feat[q, 1]) / (length if length > 0.0 else 1.0)
                     rule[r] = c >= lim - 1e-12
             cnt = 0
             for r in range(n):

@@ -46,6 +46,13 @@ class PlannerInput:
     """Optional: the position in ``obstacles`` of each encounter's obstacle (parallel to
     ``encounters``, as :func:`~guidance_service.encounters.assessment.assess_indexed` returns
     it); empty: the planners look the obstacles up by id."""
+    onset_courses: tuple[float, ...] = ()
+    """Optional, parallel to ``encounters``: own course over ground (rad) at the onset of each
+    encounter's duty (:mod:`~guidance_service.encounters.duties`), ``nan`` without one; empty: no
+    duties (the rules refer to own present course)."""
+    alterations: tuple[float, ...] = ()
+    """Optional, parallel to ``encounters``: the give-way alteration from the onset course still
+    required (rad; > 0 to starboard, < 0 ``|value|`` to either side, 0 none; Rules 8(b), 16)."""
 
 
 def encounter_obstacles(inp: PlannerInput, wanted: Callable[[Encounter], bool]) -> dict[str, Obstacle]:

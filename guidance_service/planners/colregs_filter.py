@@ -106,6 +106,23 @@ class StandOnParams:
         unit="",
         doc="Rule 17(b): act when the TCPA is below this times the time the action needs",
     )
+    band_deg: float = field_spec(
+        10.0,
+        lo=0.0,
+        hi=90.0,
+        unit="deg",
+        doc="Rule 17(a) with a duty: the keep-course cone is about the onset course while own course "
+        "is within this of it (the evaluator's C6a band), else about own course (an action is kept)",
+    )
+
+    def keep_course_ref(self, course_rad: float, onset_rad: float) -> float:
+        """The keep-course cone's reference: ``onset_rad`` while ``course_rad`` is within
+        ``band_deg`` of it (``cos`` of the difference ``>= cos(band)``), else ``course_rad``;
+        ``course_rad`` without an onset (``nan``)."""
+        if onset_rad != onset_rad:
+            return course_rad
+        near = math.cos(course_rad) * math.cos(onset_rad) + math.sin(course_rad) * math.sin(onset_rad)
+        return onset_rad if near >= math.cos(math.radians(self.band_deg)) else course_rad
 
 
 #: keys of the flat layout before :class:`StandOnParams` -> their key now (a clear error names it)
@@ -234,6 +251,17 @@ def crosses_ahead(line: BowLine, dn: float, de: float, horizon_s: float) -> bool
         s = min(max(c0 / (c0 - c1), 0.0), 1.0)
         return un * (rn0 + s * dn) + ue * (re0 + s * de) - s * speed * horizon_s > 0.0
     return False
+
+
+def altered_from(course_rad: float, alteration_rad: float, dn: np.ndarray, de: np.ndarray) -> np.ndarray:
+    """Rules 8(b), 16: candidates heading at least ``|alteration_rad|`` off ``course_rad`` (the
+    onset course): to starboard when ``alteration_rad > 0``, to either side when ``< 0``; i.e.
+    ``u x d >= sin|alteration| |d|`` (``|u x d|`` either side), a turn between the alteration and
+    its supplement (never a reversal)."""
+    cross = math.cos(course_rad) * de - math.sin(course_rad) * dn
+    if alteration_rad < 0.0:
+        cross = np.abs(cross)
+    return cross >= math.sin(abs(alteration_rad)) * np.hypot(dn, de) - _EPS
 
 
 def not_ahead_of_bow(

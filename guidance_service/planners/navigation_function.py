@@ -89,6 +89,7 @@ differences (plots, tests).
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -853,9 +854,11 @@ def _step_compiled(
 
     if colregs:
         if inp.encounters:
-            encs, index, values = _encounter_rows(inp, notes)
+            encs, index, onsets, alts, values = _encounter_rows(inp, notes)
             cp, speed = params.colregs, inp.own.speed_mps
-            _colregs_compiled(encs, index, speed, values, pc, course, dt, cp, rows, allowed, notes)
+            _colregs_compiled(
+                encs, index, speed, values, pc, course, dt, cp, rows, allowed, notes, onsets, alts
+            )
         if any_conflict and dt > 0.0:
             sq_n, inside_n = _nfk.next_sq(ring.feat, rows.index, rel, dt, params.obstacle_radius_m)
             np.log(sq_n, out=sq_n)
@@ -882,6 +885,8 @@ _RULE_NAMES = {
     _nfk.R17C_PORT: "Rule 17(c) no port turn",
     _nfk.R17A_CONE: "Rule 17(a) keep course",
     _nfk.R17B_AWAY: "Rule 17(b) turn away from its track",
+    _nfk.R8D_ONSET: "Rule 8(d) no port of the onset course until past and clear",
+    _nfk.R8B_SUBST: "Rule 8(b) substantial alteration from the onset course",
 }
 
 
@@ -912,7 +917,7 @@ _ROLE_NONE = Role.NONE
 
 def _encounter_rows(
     inp: PlannerInput, notes: list[str]
-) -> tuple[Sequence[Encounter], Sequence[int], np.ndarray]:
+) -> tuple[Sequence[Encounter], Sequence[int], Sequence[float], Sequence[float], np.ndarray]:
     """The encounters, their obstacles' rows and the ``(N, 5)`` obstacle table for
     :func:`_colregs_compiled`: ``encounter_index`` into ``ObstacleArrays.values`` when given, else
     the obstacles' columns with each encounter's obstacle looked up by id (the last with that id;
@@ -920,19 +925,27 @@ def _encounter_rows(
     encounters = inp.encounters
     obstacles = inp.obstacles
     index = inp.encounter_index
+    onsets = inp.onset_courses
+    alts = inp.alterations
     if len(index) == len(encounters):
-        return encounters, index, obstacle_values(obstacles)
+        return encounters, index, onsets, alts, obstacle_values(obstacles)
     ids = {o.id: k for k, o in enumerate(obstacles)}
     kept: list[Encounter] = []
     rows: list[int] = []
-    for e in encounters:
+    kept_onsets: list[float] = []
+    kept_alts: list[float] = []
+    for j, e in enumerate(encounters):
         k = ids.get(e.obstacle_id)
         if k is not None:
             kept.append(e)
             rows.append(k)
+            if onsets:
+                kept_onsets.append(onsets[j])
+            if alts:
+                kept_alts.append(alts[j])
         elif acted_on(e):
             notes.append(f"{e.obstacle_id}: encounter without obstacle, ignored")
-    return kept, rows, obstacle_values(obstacles)
+    return kept, rows, kept_onsets, kept_alts, obstacle_values(obstacles)
 
 
 def _colregs_compiled(
@@ -947,6 +960,8 @@ def _colregs_compiled(
     rows: Rows,
     allowed: np.ndarray,
     notes: list[str],
+    onset_courses: Sequence[float] = (),
+    alterations: Sequence[float] = (),
 ) -> None:
     """The COLREGs rules (module docstring) over the acted-on encounters (:func:`acted_on`) whose
     obstacles are the rows ``encounter_index`` of ``values`` (the ``(N, 5)`` obstacle table), in
@@ -957,7 +972,10 @@ def _colregs_compiled(
     flat: list[float] = []
     active: list[Encounter] = []
     min_speed = max(cp.min_course_speed_mps, 1e-9)
-    for e, k in zip(encounters, encounter_index, strict=True):
+    nan = math.nan
+    onsets = onset_courses if onset_courses else itertools.repeat(nan)
+    alts = alterations if alterations else itertools.repeat(0.0)
+    for e, k, onset, alt in zip(encounters, encounter_index, onsets, alts, strict=False):
         sit = e.situation
         if sit is not _SIT_NONE:
             role = e.role
@@ -973,17 +991,32 @@ def _colregs_compiled(
                         if sit is Situation.OVERTAKEN and speed >= min_speed:
                             side = turn_away_side(pc[0], pc[1], st.tolist(), speed)
                             act, wn, we = 2.0, side * (st[2] / speed), side * (st[3] / speed)
-                flat += (kind, e.tcpa_s, e.distance_m, e.cpa_m, e.relative_bearing_rad, k, act, wn, we)
+                oc, os_ = (nan, nan) if onset != onset else (math.cos(onset), math.sin(onset))
+                row = (
+                    kind,
+                    e.tcpa_s,
+                    e.distance_m,
+                    e.cpa_m,
+                    e.relative_bearing_rad,
+                    k,
+                    act,
+                    wn,
+                    we,
+                    oc,
+                    os_,
+                    alt,
+                )
+                flat += row
     if not active:
         return
     if not values.flags.c_contiguous or values.flags.writeable:  # the one signature: C-contiguous, read-only
         values = np.ascontiguousarray(values)
         values.flags.writeable = False
     _, events, ne = _nfk.colregs_rules(
-        rows.ring.feat, rows.index, allowed, np.array(flat).reshape(len(active), 9), values, pc[0], pc[1],
+        rows.ring.feat, rows.index, allowed, np.array(flat).reshape(len(active), 12), values, pc[0], pc[1],
         math.cos(course), math.sin(course), dt, rows.ring.reach_sq_m, min_speed,
         cp.safety_cpa_m, math.sin(math.radians(cp.stand_on.turn_deg)), math.cos(cp.stand_on_half_angle_rad),
-        cp.overtaking_side == "starboard",
+        cp.overtaking_side == "starboard", math.cos(math.radians(cp.stand_on.band_deg)),
     )  # fmt: skip
     if not ne:
         return

@@ -136,6 +136,7 @@ from guidance_service.planners.colregs_filter import (
     STAND_ON_RENAMED,
     StandOnParams,
     acted_on,
+    altered_from,
     bow_line,
     crosses_ahead,
     no_port_turn,
@@ -700,8 +701,48 @@ def _apply_rules(
     changed = False
     dn_l: list[float] = []
     de_l: list[float] = []
+    onset_of = (
+        {e.obstacle_id: c for e, c in zip(inp.encounters, inp.onset_courses, strict=True) if c == c}
+        if inp.onset_courses
+        else {}
+    )
+    alt_of = (
+        {e.obstacle_id: x for e, x in zip(inp.encounters, inp.alterations, strict=True) if x != 0.0}
+        if inp.alterations and onset_of
+        else {}
+    )
     for enc, state, speed in active:
         sit = enc.situation
+        # own course at the onset of the encounter's duty: the reference of the no-port rules and
+        # the keep-course cone (own present course without a duty)
+        ref = onset_of.get(enc.obstacle_id, course) if onset_of else course
+        cone_ref = params.stand_on.keep_course_ref(course, ref) if onset_of else course
+        if onset_of and enc.obstacle_id in onset_of and not (sit is overtaken or enc.role is stand_on):
+            duty_rules: list[tuple[str, np.ndarray]] = []
+            if sit is not overtaking:  # head-on, crossing give-way: no return towards the route
+                duty_rules.append(
+                    ("Rule 8(d) no port of the onset course until past and clear", no_port_turn(ref, dn, de))
+                )
+            alt = alt_of.get(enc.obstacle_id, 0.0) if alt_of else 0.0
+            if alt != 0.0:
+                duty_rules.append(
+                    ("Rule 8(b) substantial alteration from the onset course", altered_from(ref, alt, dn, de))
+                )
+            for name, rule in duty_rules:
+                if kept < 0:
+                    allowed = admissible.tolist()
+                    kept = allowed.count(True)
+                rule_l = rule.tolist()
+                removed = [j for j, (a, r) in enumerate(zip(allowed, rule_l, strict=True)) if a and not r]
+                k = kept - len(removed)
+                if not k:
+                    notes.append(f"{enc.obstacle_id}: {name} would remove all candidates, skipped")
+                elif removed:
+                    notes.append(f"{enc.obstacle_id}: {name} removed {len(removed)}")
+                    for j in removed:
+                        allowed[j] = False
+                    kept = k
+                    changed = True
         if sit is overtaken or (sit is crossing and enc.role is stand_on):
             if stand_on_acts(
                 enc.cpa_m,
@@ -751,7 +792,7 @@ def _apply_rules(
                 name = "Rule 17(a) keep course"
                 half = math.radians(params.stand_on_half_angle_deg)
                 among = np.array(allowed, dtype=bool) if changed else admissible
-                rule = within_course(course, half, dn, de, among)
+                rule = within_course(cone_ref, half, dn, de, among)
             else:
                 continue
             if kept < 0:

@@ -73,6 +73,8 @@ def encode_call(
             "obstacles": obstacles,
             "encounters": [_encounter(e) for e in inp.encounters],
             "encounter_index": list(inp.encounter_index),
+            "onset_courses": list(inp.onset_courses),
+            "alterations": list(inp.alterations),
             "time_s": inp.time_s,
             "step_dt_s": inp.step_dt_s,
         },
@@ -128,6 +130,8 @@ def decode_input(d: dict) -> PlannerInput:
         time_s=d["time_s"],
         step_dt_s=d["step_dt_s"],
         encounter_index=tuple(d["encounter_index"]),
+        onset_courses=tuple(float(c) for c in d.get("onset_courses", ())),
+        alterations=tuple(float(c) for c in d.get("alterations", ())),
     )
 
 

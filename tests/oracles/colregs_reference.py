@@ -16,6 +16,7 @@ from guidance_service.encounters.types import Encounter, Role, Situation
 from guidance_service.planners.colregs_filter import (
     ColregsFilterParams,
     acted_on,
+    altered_from,
     bow_line,
     must_act,
     no_port_turn,
@@ -35,7 +36,9 @@ _OVERTAKING = Situation.OVERTAKING
 _OVERTAKEN = Situation.OVERTAKEN
 _GIVE_WAY = Role.GIVE_WAY
 _STAND_ON = Role.STAND_ON
-_NOTE, _LOS, _MASK, _PORT, _CONE, _AWAY = range(6)
+_NOTE, _LOS, _MASK, _PORT, _CONE, _AWAY, _SUBST = range(7)
+_ONSET_NAME = "Rule 8(d) no port of the onset course until past and clear"
+_SUBST_NAME = "Rule 8(b) substantial alteration from the onset course"
 
 
 @dataclass(frozen=True, slots=True)
@@ -154,12 +157,18 @@ def colregs_filter_bits(
     allowed: int,
     reach_m: float,
     own_speed_mps: float = 0.0,
+    onsets: Sequence[float] = (),
+    alterations: Sequence[float] = (),
 ) -> tuple[int, list[str]]:
     """:func:`colregs_filter_states` on 1-D candidates with the masks as bitsets (bit ``i`` =
     candidate ``i``), own course ``course`` (``OwnShip.course_rad``) and ``reach_m`` given: the
     allowed set in, the narrowed set and the notes out. Each rule's mask is built with numpy (the
     line-of-sight and the not-ahead-of-bow rules of all encounters in one array operation each)
-    and packed once; the narrowing is then ``&`` and ``bit_count`` on Python ints."""
+    and packed once; the narrowing is then ``&`` and ``bit_count`` on Python ints. ``onsets``
+    (parallel to ``active``, ``nan``: none) is own course at the onset of each encounter's duty:
+    head-on and crossing give-way then keep no candidate to port of it, and the stand-on cone
+    is about it while ``course`` is within ``stand_on.band_deg`` of it; ``alterations`` (parallel,
+    0: none) the give-way alteration still required from it (:func:`altered_from`)."""
     notes: list[str] = []
     if not active:
         return allowed, notes
@@ -182,6 +191,8 @@ def colregs_filter_bits(
     o_n0, o_e0 = origin[0], origin[1]
     aways: list[tuple[float, float, float]] = []  # the other's unit course, the side away from it
     sin_turn = math.sin(math.radians(params.stand_on.turn_deg))
+    alts: list[tuple[float, float]] = []  # the onset course and the required alteration
+    refs: list[float] = [course]  # the reference course of each encounter's no-port and cone rules
     for i in sorted(range(len(keys)), key=keys.__getitem__):
         enc = active[i]
         other = states[i]
@@ -196,12 +207,24 @@ def colregs_filter_bits(
         los_e = pe - o_e0
         forward = los_n * cos_c + los_e * sin_c > 0.0  # forward of own beam
         sit = enc.situation
+        onset = onsets[i] if onsets else math.nan
+        ref = len(refs)
+        refs.append(course if onset != onset else onset)
+        cone = len(refs)
+        refs.append(params.stand_on.keep_course_ref(course, onset))
+        alt = alterations[i] if alterations and onset == onset else 0.0
+        subst = len(alts)
+        alts.append((onset, alt))
         if sit is _HEAD_ON:
             if forward:
                 plan.append((oid, "Rule 14 starboard of line of sight", _LOS, len(ln)))
                 ln.append(los_n)
                 le.append(los_e)
                 lt.append(_EPS * math.hypot(los_n, los_e))
+            if onset == onset:
+                plan.append((oid, _ONSET_NAME, _PORT, ref))
+            if alt != 0.0:
+                plan.append((oid, _SUBST_NAME, _SUBST, subst))
         elif sit is _CROSSING and enc.role is _GIVE_WAY:
             if forward:
                 plan.append((oid, "Rule 15 starboard of line of sight", _LOS, len(ln)))
@@ -212,6 +235,10 @@ def colregs_filter_bits(
             if speed >= min_speed:
                 row = _bow_row(o_n0, o_e0, other, speed, reach_m, bows)
                 plan.append((oid, "Rule 15 not ahead of bow", _MASK, row))
+            if onset == onset:
+                plan.append((oid, _ONSET_NAME, _PORT, ref))
+            if alt != 0.0:
+                plan.append((oid, _SUBST_NAME, _SUBST, subst))
         elif sit is _OVERTAKING:
             speed = math.hypot(o_vn, o_ve)
             if speed >= min_speed:
@@ -222,6 +249,8 @@ def colregs_filter_bits(
                 ln.append(los_n)
                 le.append(los_e)
                 lt.append(_EPS * math.hypot(los_n, los_e))
+            if alt != 0.0:
+                plan.append((oid, _SUBST_NAME, _SUBST, subst))
         elif sit is _OVERTAKEN or (sit is _CROSSING and enc.role is _STAND_ON):  # stand-on
             if must_act(enc, other[4], own_speed_mps, params, horizon_s):
                 plan.append((oid, f"{oid}: Rule 17(b) stand-on acts (cpa {enc.cpa_m:.2f} m)", _NOTE, 0))
@@ -248,12 +277,11 @@ def colregs_filter_bits(
                 note = f"{oid}: Rule 17(a) suspended, giving way to {', '.join(giving_way)}"
                 plan.append((oid, note, _NOTE, 0))
             else:
-                plan.append((oid, "Rule 17(a) keep course", _CONE, 0))
+                plan.append((oid, "Rule 17(a) keep course", _CONE, cone))
     # the rule masks as bitsets, each family in one array operation
     sight = _row_bits(_starboard_rows(lines, dn, de)) if ln else []
     full = (1 << dn.shape[0]) - 1
     bow = [full ^ b for b in _row_bits(_ahead_of_bow_rows(bows, dn, de, horizon_s))] if bows else []
-    port: int | None = None
     # pass 2: narrow rule by rule (each rule that would empty the set is skipped), as _narrow
     kept = allowed.bit_count()
     for oid, name, kind, row in plan:
@@ -269,14 +297,14 @@ def colregs_filter_bits(
                 continue
             rule = bow[row]
         elif kind == _PORT:
-            if port is None:
-                port = mask_bits(no_port_turn(course, dn, de))
-            rule = port
+            rule = mask_bits(no_port_turn(refs[row], dn, de))
+        elif kind == _SUBST:
+            rule = mask_bits(altered_from(*alts[row], dn, de))
         elif kind == _AWAY:
             rule = mask_bits(turn_away(*aways[row], sin_turn, dn, de))
         else:
             among = bits_mask(allowed, dn.shape[0])
-            rule = mask_bits(within_course(course, params.stand_on_half_angle_rad, dn, de, among))
+            rule = mask_bits(within_course(refs[row], params.stand_on_half_angle_rad, dn, de, among))
         narrowed = allowed & rule
         k = narrowed.bit_count()
         if not k:

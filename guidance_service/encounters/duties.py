@@ -132,6 +132,27 @@ def substantial(duty: Duty, course_rad: float, params: DutyParams) -> bool:
     return abs(dev) >= need if duty.situation is Situation.OVERTAKING else dev >= need
 
 
+def _with_role(
+    e: Encounter, role: Role, rule: str, risk: bool, situation: Situation | None = None
+) -> Encounter:
+    """``e`` with another role, rule, risk (and situation): ``dataclasses.replace`` written out
+    (it is called for many encounters at every planning step)."""
+    return Encounter(
+        e.obstacle_id,
+        e.situation if situation is None else situation,
+        role,
+        rule,
+        e.side,
+        e.distance_m,
+        e.relative_bearing_rad,
+        e.aspect_rad,
+        e.course_difference_rad,
+        e.cpa_m,
+        e.tcpa_s,
+        risk,
+    )
+
+
 class DutyView(NamedTuple):
     """:func:`update_duties`: the duties and the encounters as the planners see them, with, parallel
     to them, each encounter's onset course (``nan``: no duty) and the alteration still required from
@@ -165,33 +186,33 @@ def update_duties(
     alter: list[float] = []
     any_duty = False
     need = math.radians(params.substantial_deg)
+    nan = math.nan
+    sit_none, overtaking, role_none, stand_on, give_way = (
+        Situation.NONE,
+        Situation.OVERTAKING,
+        Role.NONE,
+        Role.STAND_ON,
+        Role.GIVE_WAY,
+    )
     for e in encounters:
         oid = e.obstacle_id
-        duty = previous.get(oid)
+        duty = previous.get(oid) if previous else None
         if duty is not None and past_and_clear(duty, e, params):
             duty = None
-        if (
-            duty is None
-            and e.situation is not Situation.NONE
-            and e.role is not Role.NONE
-            and e.risk
-            and e.tcpa_s > 0.0
-        ):
+        tcpa = e.tcpa_s
+        if duty is None and e.risk and tcpa > 0.0 and e.role is not role_none and e.situation is not sit_none:
             duty = Duty(
                 oid, e.situation, _duty_role(e), t_s, own_course_rad, e.relative_bearing_rad, 0.0, t_s
             )
         if duty is None:
-            if (
-                e.tcpa_s <= 0.0
-                and e.situation is not Situation.OVERTAKING
-                and (e.role is not Role.NONE or e.risk)
-            ):
-                e = replace(e, role=Role.NONE, rule="", risk=False)
+            if tcpa <= 0.0 and (e.risk or e.role is not role_none) and e.situation is not overtaking:
+                e = _with_role(e, role_none, "", False)  # past: released
             out.append(e)
-            onsets.append(math.nan)
+            onsets.append(nan)
             alter.append(0.0)
             continue
-        if duty.gives_way and need > 0.0:
+        gives_way = duty.role is give_way
+        if gives_way and need > 0.0:
             dt = t_s - duty.updated_s
             if dt > 0.0 and substantial(duty, own_course_rad, params):
                 duty = replace(duty, altered_s=duty.altered_s + dt, updated_s=t_s)
@@ -199,15 +220,12 @@ def update_duties(
                 duty = replace(duty, updated_s=t_s)
         any_duty = True
         duties[oid] = duty
-        if e.situation is not duty.situation or e.role is Role.NONE:
-            role = Role.STAND_ON if duty.role is Role.STAND_ON else Role.GIVE_WAY
-            e = replace(e, situation=duty.situation, role=role)
+        if e.situation is not duty.situation or e.role is role_none:
+            e = _with_role(e, stand_on if duty.role is stand_on else give_way, e.rule, e.risk, duty.situation)
         out.append(e)
         onsets.append(duty.onset_course_rad)
-        required = (
-            duty.gives_way and need > 0.0 and e.tcpa_s > 0.0 and duty.altered_s < params.substantial_hold_s
-        )
-        alter.append(0.0 if not required else (-need if duty.situation is Situation.OVERTAKING else need))
+        required = gives_way and need > 0.0 and tcpa > 0.0 and duty.altered_s < params.substantial_hold_s
+        alter.append(0.0 if not required else (-need if duty.situation is overtaking else need))
     if not any_duty:
         return DutyView(duties, tuple(out), (), ())
     return DutyView(duties, tuple(out), tuple(onsets), tuple(alter))

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import typing
 from typing import Any
 
 import numpy as np
@@ -72,6 +73,8 @@ def encode_call(
             "obstacles": obstacles,
             "encounters": [_encounter(e) for e in inp.encounters],
             "encounter_index": list(inp.encounter_index),
+            "onset_courses": list(inp.onset_courses),
+            "alterations": list(inp.alterations),
             "time_s": inp.time_s,
             "step_dt_s": inp.step_dt_s,
         },
@@ -86,9 +89,25 @@ def encode_call(
     }
 
 
+def _migrate(cls: type, values: dict) -> dict:
+    """Old flat keys of a recorded parameter table moved to their record (``cls.RENAMED_KEYS``,
+    e.g. ``stand_on_turn_deg`` -> ``stand_on.turn_deg``), nested tables migrated likewise."""
+    out = dict(values)
+    renamed = getattr(cls, "RENAMED_KEYS", {})
+    for old, new in renamed.items():
+        if old in out:
+            head, leaf = new.split(".")
+            out.setdefault(head, {})[leaf] = out.pop(old)
+    hints = typing.get_type_hints(cls)
+    for f in dataclasses.fields(cls):
+        if dataclasses.is_dataclass(hints[f.name]) and isinstance(out.get(f.name), dict):
+            out[f.name] = _migrate(hints[f.name], out[f.name])
+    return out
+
+
 def decode_params(entry: dict) -> Any:
     cls = PARAMS[entry["planner"]]
-    return from_mapping(cls, entry["values"], entry["planner"])
+    return from_mapping(cls, _migrate(cls, entry["values"]), entry["planner"])
 
 
 def decode_input(d: dict) -> PlannerInput:
@@ -111,6 +130,8 @@ def decode_input(d: dict) -> PlannerInput:
         time_s=d["time_s"],
         step_dt_s=d["step_dt_s"],
         encounter_index=tuple(d["encounter_index"]),
+        onset_courses=tuple(float(c) for c in d.get("onset_courses", ())),
+        alterations=tuple(float(c) for c in d.get("alterations", ())),
     )
 
 

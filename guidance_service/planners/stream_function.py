@@ -701,6 +701,9 @@ def _apply_rules(
     changed = False
     dn_l: list[float] = []
     de_l: list[float] = []
+    duty_arrays: dict[tuple[float, float], np.ndarray] = {}
+    duty_seen: dict[tuple[float, float], tuple[int, bool]] = {}
+    version = 0  # bumped whenever a rule removes candidates
     onset_of = (
         {e.obstacle_id: c for e, c in zip(inp.encounters, inp.onset_courses, strict=True) if c == c}
         if inp.onset_courses
@@ -718,22 +721,32 @@ def _apply_rules(
         ref = onset_of.get(enc.obstacle_id, course) if onset_of else course
         cone_ref = params.stand_on.keep_course_ref(course, ref) if onset_of else course
         if onset_of and enc.obstacle_id in onset_of and not (sit is overtaken or enc.role is stand_on):
-            duty_rules: list[tuple[str, np.ndarray]] = []
+            # a duty rule depends on (ref, alt) only: encounters whose duties began together share it
+            # (memoised per call; re-applying it to an unchanged set removes nothing again)
+            duty_rules: list[tuple[tuple[float, float], str, np.ndarray]] = []
             if sit is not overtaking:  # head-on, crossing give-way: no return towards the route
-                duty_rules.append(
-                    ("Rule 8(d) no port of the onset course until past and clear", no_port_turn(ref, dn, de))
-                )
+                key = (ref, math.nan)
+                rule = duty_arrays.get(key)
+                if rule is None:
+                    rule = duty_arrays[key] = no_port_turn(ref, dn, de)
+                duty_rules.append((key, "Rule 8(d) no port of the onset course until past and clear", rule))
             alt = alt_of.get(enc.obstacle_id, 0.0) if alt_of else 0.0
             if alt != 0.0:
-                duty_rules.append(
-                    ("Rule 8(b) substantial alteration from the onset course", altered_from(ref, alt, dn, de))
-                )
-            for name, rule in duty_rules:
+                key = (ref, alt)
+                rule = duty_arrays.get(key)
+                if rule is None:
+                    rule = duty_arrays[key] = altered_from(ref, alt, dn, de)
+                duty_rules.append((key, "Rule 8(b) substantial alteration from the onset course", rule))
+            for key, name, rule in duty_rules:
                 if kept < 0:
                     allowed = admissible.tolist()
                     kept = allowed.count(True)
-                rule_l = rule.tolist()
-                removed = [j for j, (a, r) in enumerate(zip(allowed, rule_l, strict=True)) if a and not r]
+                seen = duty_seen.get(key)
+                if seen is not None and seen[0] == version:  # the same rule on the same set again
+                    if seen[1]:
+                        notes.append(f"{enc.obstacle_id}: {name} would remove all candidates, skipped")
+                    continue
+                removed = [j for j in np.flatnonzero(~rule).tolist() if allowed[j]]
                 k = kept - len(removed)
                 if not k:
                     notes.append(f"{enc.obstacle_id}: {name} would remove all candidates, skipped")
@@ -743,6 +756,8 @@ def _apply_rules(
                         allowed[j] = False
                     kept = k
                     changed = True
+                    version += 1
+                duty_seen[key] = (version, not k)
         if sit is overtaken or (sit is crossing and enc.role is stand_on):
             if stand_on_acts(
                 enc.cpa_m,
@@ -782,6 +797,7 @@ def _apply_rules(
                             allowed[j] = False
                         kept = k
                         changed = True
+                        version += 1
                 continue
             elif giving_way:
                 if not suspended:
@@ -834,6 +850,7 @@ def _apply_rules(
                 allowed[j] = False
             kept = k
             changed = True
+            version += 1
     return (np.array(allowed, dtype=bool) if changed else admissible), tuple(notes)
 
 

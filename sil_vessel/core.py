@@ -89,6 +89,10 @@ MAX_MESSAGE_ID = 2**24 - 1
 
 #: messages that are normal traffic from a GCS/companion and need no action (not counted)
 IGNORED_MESSAGES = frozenset({"HEARTBEAT", "RADIO_STATUS", "SYSTEM_TIME", "TIMESYNC"})
+#: messages the vessel forwards from the link they arrived on to every other link with a peer,
+#: re-sent under its own system id (the daemon's AIS targets reach the ground stations, as
+#: ArduPilot's AP_AIS reports its receiver's vessels)
+ROUTED_MESSAGES = frozenset({"AIS_VESSEL"})
 
 
 class SilCore:
@@ -137,6 +141,7 @@ class SilCore:
         self.tau: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self.malformed = 0
         self.unsupported = 0
+        self.routed = 0
         self.not_for_us = 0
         self.link_signature = 0
         self.link_bad_data = 0
@@ -227,6 +232,9 @@ class SilCore:
             return self._request_data_stream(link, msg)
         if t in IGNORED_MESSAGES:
             return []
+        if t in ROUTED_MESSAGES:
+            self.routed += 1
+            return [(-1 - link, msg)]
         self.unsupported += 1
         return []
 

@@ -26,6 +26,7 @@ from pathlib import Path
 
 import pytest
 
+from guidance_service.geodesy import GeodeticOrigin, geodetic_to_ned
 from guidance_service.sim.scenario import load_scenario
 from sil_vessel.harness.procs import Proc, executable
 from sil_vessel.harness.recorder import Recorder
@@ -92,6 +93,7 @@ MATRIX = [(p.stem, m, "position") for p in THESIS for m in ("nf", "sf")] + [
 @pytest.mark.timeout(180)
 @pytest.mark.parametrize(("name", "method", "mode"), MATRIX, ids=["-".join(x) for x in MATRIX])
 def test_thesis_scenario_reaches_the_target_without_collision(tmp_path, name, method, mode):
+    ctx: dict = {}
     res = run_sil_scenario(
         _by_name(name),
         method,
@@ -101,6 +103,7 @@ def test_thesis_scenario_reaches_the_target_without_collision(tmp_path, name, me
         daemon_overrides=LOCKSTEP_DAEMON,
         sil_config=LOCKSTEP_SIL,
         lockstep=True,
+        during=ctx.update,
     )
     assert res.daemon_status == 0, f"daemon exit {res.daemon_status}: {res.error}\n{_logs(res)}"
     assert_reached_safely(res)
@@ -108,6 +111,15 @@ def test_thesis_scenario_reaches_the_target_without_collision(tmp_path, name, me
     scenario = load_scenario(_by_name(name))
     if scenario.obstacles:
         assert res.summary["tracks"]["accepted"] > 0
+        # and its AIS_VESSEL targets reached the ground station on the vessel's other link
+        # (the daemon -> sil-vessel -> monitor link, as a GCS sees ArduPilot's AIS targets)
+        ais = ctx["recorder"].ais_vessels
+        assert 1 <= len(ais) <= len(scenario.obstacles), ais
+        assert all(900_000_000 <= mmsi <= 999_999_999 for mmsi in ais), ais  # synthetic MMSIs
+        origin = GeodeticOrigin()
+        for _, lat, lon in ais.values():
+            n, e = geodetic_to_ned(origin, lat, lon)
+            assert math.hypot(n, e) < 100.0, (lat, lon)  # the basin, not (0, 0) or junk
     assert res.summary["planner_calls"] >= len(res.summary["waypoints"]) - 1
 
 

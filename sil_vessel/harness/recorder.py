@@ -52,6 +52,8 @@ class Recorder(threading.Thread):
         self.heartbeats: list[tuple[float, int, bool, int]] = []
         self.texts: list[tuple[float, str]] = []
         self.mission_current: tuple[int, int] | None = None
+        #: AIS_VESSEL reports forwarded by the vessel: MMSI -> (t_sim, lat_deg, lon_deg)
+        self.ais_vessels: dict[int, tuple[float, float, float]] = {}
         self.last_time_s = 0.0
         self.last_wall = 0.0
         self.messages = 0
@@ -103,6 +105,8 @@ class Recorder(threading.Thread):
                 )
             elif t == "STATUSTEXT":
                 self.texts.append((self.last_time_s, str(m.text)))
+            elif t == "AIS_VESSEL":
+                self.ais_vessels[int(m.MMSI)] = (self.last_time_s, m.lat * 1e-7, m.lon * 1e-7)
             elif t == "MISSION_CURRENT":
                 self.mission_current = (int(m.seq), int(getattr(m, "total", 0)))
 

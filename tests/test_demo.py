@@ -76,6 +76,17 @@ def test_no_dashboard_skips_it(fakes, capsys):
     assert "daemon_overrides" not in fakes["run_kwargs"]
 
 
+def test_record_mcap_asks_the_daemon_for_a_recording_beside_the_dashboard_endpoint(fakes, tmp_path):
+    path = tmp_path / "run.mcap"
+    assert demo.main([*fakes["out"], "--record-mcap", str(path)]) == 0
+    assert fakes["run_kwargs"]["daemon_overrides"] == {
+        "zenoh.connect": [FakeDashboard.zenoh_endpoint],
+        "logging.mcap_file": str(path.resolve()),
+    }
+    assert demo.main([*fakes["out"], "--no-dashboard", "--record-mcap", str(path)]) == 0
+    assert fakes["run_kwargs"]["daemon_overrides"] == {"logging.mcap_file": str(path.resolve())}
+
+
 @pytest.mark.parametrize("outcome", [dict(reached=False), dict(collision=True)], ids=str)
 def test_exit_status_is_1_unless_reached_without_collision(fakes, outcome):
     fakes["result"] = _result(**outcome)

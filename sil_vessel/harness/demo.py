@@ -73,6 +73,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="the dashboard's HTTP port on 127.0.0.1 (default 8080 when free, else a free one; 0 = any)",
     )
     p.add_argument(
+        "--record-mcap",
+        metavar="PATH",
+        default=None,
+        help="the daemon records what it publishes and receives on Zenoh to this MCAP file "
+        "(docs/recording.md; list it with python -m guidance_service.recording PATH)",
+    )
+    p.add_argument(
         "--require-compliant",
         action="store_true",
         help="exit 1 also when the COLREGs evaluation is not compliant (default: reported only)",
@@ -138,11 +145,18 @@ def _run(args: argparse.Namespace, scenario: Path, out: Path, dashboard: Any) ->
 
     links = "  guidance-service (Zenoh peer, loopback) <- MAVLink 2 -> sil-vessel (CSE1 + traffic on Zenoh)"
     extra: dict[str, Any] = {}
+    overrides: dict[str, Any] = {}
     if dashboard is not None:
         print(f"watch live: {dashboard.url}", flush=True)
         links += "\n  both -> Zenoh -> guidance-dashboard (the live page)"
         ep = dashboard.zenoh_endpoint
-        extra = {"daemon_overrides": {"zenoh.connect": [ep]}, "sil_extra_args": ["--zenoh-connect", ep]}
+        overrides["zenoh.connect"] = [ep]
+        extra["sil_extra_args"] = ["--zenoh-connect", ep]
+    if args.record_mcap:
+        overrides["logging.mcap_file"] = str(Path(args.record_mcap).resolve())
+        links += f"\n  guidance-service -> {args.record_mcap} (MCAP recording of the bus)"
+    if overrides:
+        extra["daemon_overrides"] = overrides
     print(links, flush=True)
     res = run_sil_scenario(
         scenario, args.method, args.mode, speedup=args.speedup, out_dir=out / "logs",

@@ -150,6 +150,26 @@ def test_a_stand_on_duty_ends_at_the_cpa():
     assert past_and_clear(duty, enc(tcpa=-0.1, bearing_deg=-60.0), P)
 
 
+def test_a_stand_on_duty_ends_when_the_risk_has_gone():
+    """Before its CPA, a stand-on duty ends once the assessment sees no risk (the give-way vessel
+    has acted: CPA above the safe distance); the encounter is then handed on released, also at the
+    next update (the assessment keeps the label) - so the keep-course cone no longer holds own ship.
+    A give-way duty is not ended by the risk going (it lasts until past and clear)."""
+    duty = Duty("a", Situation.CROSSING, Role.STAND_ON, 0.0, 0.0, -0.5)
+    assert not past_and_clear(duty, enc(Situation.CROSSING, Role.STAND_ON, tcpa=5.0, risk=True), P)
+    assert past_and_clear(duty, enc(Situation.CROSSING, Role.STAND_ON, tcpa=5.0, risk=False), P)
+    gw = Duty("a", Situation.CROSSING, Role.GIVE_WAY, 0.0, 0.0, 0.5)
+    assert not past_and_clear(gw, enc(Situation.CROSSING, Role.GIVE_WAY, tcpa=5.0, risk=False), P)
+    so = enc(Situation.CROSSING, Role.STAND_ON, tcpa=5.0, bearing_deg=-40.0)
+    duties, planned, _ = update_duties({}, (so,), 0.0, 0.0, P)
+    assert "a" in duties and planned[0].role is Role.STAND_ON
+    gone = dataclasses.replace(so, risk=False)
+    for prev in (duties, {}):
+        after, planned, onsets = update_duties(prev, (gone,), 0.0, 1.0, P)
+        assert after == {} and onsets == ()
+        assert planned[0] == dataclasses.replace(gone, role=Role.NONE, rule="") and not planned[0].risk
+
+
 def test_a_vessel_no_longer_assessed_has_no_duty_and_disabled_means_none():
     duties, _, _ = update_duties({}, (enc(),), 0.3, 0.0, P)
     assert update_duties(duties, (), 0.3, 1.0, P)[0] == {}
@@ -183,7 +203,7 @@ def test_duties_property_parallel_and_sticky(rows, course):
             e.tcpa_s <= 0.0
             and e.situation is not Situation.OVERTAKING
             and (e.role is not Role.NONE or e.risk)
-        ):
+        ) or (e.role is Role.STAND_ON and not e.risk):
             assert p == dataclasses.replace(e, role=Role.NONE, rule="", risk=False) and math.isnan(c)
         else:
             assert p == e and math.isnan(c)

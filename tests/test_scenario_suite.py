@@ -56,8 +56,7 @@ def test_the_suite_has_the_eight_thesis_scenarios():
 #: runs where the duties (docs/behaviour.md, steps 2-3) broke the Table 7.5 claims: not reached,
 #: or the SF path not shorter than the NF path
 KNOWN_TABLE_7_5 = {
-    "06_crossing": "SF 22.42 m vs NF 22.01 m after the duty rules (not analysed yet)",
-    "07_complex": "NF does not arrive: kept on the stand-on cone of ts4 until its CPA (evaluation_known)",
+    "07_complex": "NF does not arrive in time: it wanders west round ts5 and ts3 (evaluation_known)",
 }
 
 

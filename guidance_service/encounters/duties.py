@@ -15,14 +15,17 @@ course over ground at the onset (the reference course chi_0 of the evaluator) un
 * crossing give-way and stand on (crossing stand-on, overtaken): the **CPA** (``tcpa_s <= 0``):
   Rule 17 binds the stand-on vessel until the closest approach (the evaluator's C6 window), and
   a give-way vessel that has passed astern of a crosser can turn back without crossing ahead of
-  it (held longer, a crosser moving away on a similar course kept own ship from its goal).
+  it (held longer, a crosser moving away on a similar course kept own ship from its goal);
+  a stand-on duty also ends earlier when the risk has gone (``risk`` false: the CPA is above the
+  safe distance, the give-way vessel has acted), so own ship resumes its way.
 
 A duty is created when an encounter has a role and a risk of collision and is closing
 (``tcpa_s > 0``); while it lasts, the encounter handed to the planners carries the duty's
 situation and role (so the rules stay on after the assessment has released it) and the onset
 course (``PlannerInput.onset_courses``). An encounter past its CPA (``tcpa_s <= 0``) without a
-duty (and not overtaking) is handed on released (role none, no risk): the assessment's own
-memory would otherwise keep e.g. the stand-on keep-course rule on after the closest approach.
+duty (and not overtaking), or stand-on without a duty and without risk, is handed on released
+(role none, no risk): the assessment's own memory would otherwise keep e.g. the stand-on
+keep-course rule on after the closest approach or after the risk has gone.
 Pure functions; the memory is the immutable mapping the caller keeps (``GuidanceState.duties``).
 """
 
@@ -111,6 +114,8 @@ def past_and_clear(duty: Duty, e: Encounter, params: DutyParams) -> bool:
     """Whether ``duty`` has ended at the geometry ``e`` (module docstring): after the CPA, and for a
     head-on or overtaking duty also ``|beta| >= clear_bearing_deg`` or ``distance > clear_range_m``
     (overtaking: and the assessment no longer overtaking)."""
+    if duty.role is Role.STAND_ON and not e.risk:  # the risk has gone: own ship may resume
+        return True
     if e.tcpa_s > 0.0:
         return False
     if duty.role is Role.STAND_ON or duty.situation is Situation.CROSSING:
@@ -205,8 +210,10 @@ def update_duties(
                 oid, e.situation, _duty_role(e), t_s, own_course_rad, e.relative_bearing_rad, 0.0, t_s
             )
         if duty is None:
-            if tcpa <= 0.0 and (e.risk or e.role is not role_none) and e.situation is not overtaking:
-                e = _with_role(e, role_none, "", False)  # past: released
+            if (tcpa <= 0.0 and (e.risk or e.role is not role_none) and e.situation is not overtaking) or (
+                e.role is stand_on and not e.risk
+            ):
+                e = _with_role(e, role_none, "", False)  # past, or a stand-on without risk: released
             out.append(e)
             onsets.append(nan)
             alter.append(0.0)

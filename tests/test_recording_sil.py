@@ -5,6 +5,7 @@ planner decision from it (and does not when the recorded tracks are left out).""
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import pytest
@@ -20,12 +21,14 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def test_a_sil_run_records_an_mcap_that_replays_to_the_same_decisions(tmp_path, capsys):
     path = tmp_path / "run.mcap"
+    # in lockstep, so the run (and whether a planner call adds no waypoint, which leaves no Plan
+    # message but updates the planners' memory: docs/recording.md) does not depend on host load
     res = run_sil_scenario(
-        ROOT / "scenarios" / "standard" / "01_ho.toml", "sf", "position", speedup=50.0, out_dir=tmp_path,
-        daemon_overrides={"logging.mcap_file": str(path)},
+        ROOT / "scenarios" / "standard" / "01_ho.toml", "sf", "position", speedup=math.inf, out_dir=tmp_path,
+        daemon_overrides={"logging.mcap_file": str(path), "mission.settle_s": 0.3},
+        sil_config="[traffic]\nstagger = false\n", lockstep=True,
     )  # fmt: skip
-    # arrival is not the point (a loaded CI machine may run out of the time limit first): the
-    # recording is, and every decision in it
+    # arrival is not the point: the recording is, and every decision in it
     assert res.daemon_status == 0 and len(res.summary["waypoints"]) > 4, res.summary
     with open(path, "rb") as f:
         s = mcap_reader.make_reader(f).get_summary()

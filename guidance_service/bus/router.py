@@ -115,6 +115,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (OSError, ValueError) as exc:  # ParamError is a ValueError
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return 2
+    return serve(config, z.listen, PROG, f"the router on {list(z.listen)}")
+
+
+def serve(config: Any, listen: Sequence[str], prog: str, what: str) -> int:
+    """Open ``config`` (a ``zenoh.Config``), print ``READY <endpoint> ...`` (ports resolved,
+    flushed) and keep the session up until SIGTERM/SIGINT: exit 0; 1 (with a line naming
+    ``what``) when Zenoh cannot open it. The one serving loop of the router and the SIL hub."""
     import zenoh
 
     from guidance_service.bound_ports import resolve_listen_endpoints
@@ -129,10 +136,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         session = zenoh.open(config)
     except Exception as exc:
-        print(f"{PROG}: cannot open the router on {list(z.listen)}: {exc}", file=sys.stderr)
+        print(f"{prog}: cannot open {what}: {exc}", file=sys.stderr)
         return 1
     try:
-        print("READY " + " ".join(resolve_listen_endpoints(z.listen)), flush=True)
+        print("READY " + " ".join(resolve_listen_endpoints(listen)), flush=True)
         while not stop.wait(0.5):
             pass
     finally:

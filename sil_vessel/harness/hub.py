@@ -22,15 +22,12 @@ endpoint by themselves, and their subscriptions and queryables are re-declared.
 from __future__ import annotations
 
 import argparse
-import json
-import signal
 import sys
-import threading
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
-from guidance_service.bound_ports import resolve_listen_endpoints
-from guidance_service.bus.session import check_endpoints
+from guidance_service.bus.router import serve
+from guidance_service.bus.session import zenoh_config
 
 if TYPE_CHECKING:  # pragma: no cover
     import zenoh
@@ -41,33 +38,16 @@ HUB_MODES = ("router", "peer")
 def hub_config(
     listen: Sequence[str], mode: str = "router", *, allow_non_loopback: bool = False
 ) -> zenoh.Config:
-    """A ``zenoh.Config`` for a hub listening on ``listen`` (no connect endpoints, no scouting).
+    """A ``zenoh.Config`` for a hub listening on ``listen`` (no connect endpoints, no scouting):
+    :func:`guidance_service.bus.session.zenoh_config`.
 
     Raises ``ValueError`` for a bad mode, no listen endpoint, or a bad/non-loopback endpoint.
     """
-    import zenoh
-
     if mode not in HUB_MODES:
         raise ValueError(f"hub mode must be one of {', '.join(HUB_MODES)}, got {mode!r}")
-    listen_t, _ = check_endpoints(tuple(listen), (), allow_non_loopback=allow_non_loopback)
-    if not listen_t:
+    if not listen:
         raise ValueError("a hub needs at least one listen endpoint")
-    config = zenoh.Config()
-    settings = {
-        "mode": mode,
-        "listen/endpoints": list(listen_t),
-        "listen/exit_on_failure": True,
-        "connect/endpoints": [],
-        "scouting/multicast/enabled": False,
-        "scouting/gossip/enabled": False,
-        "adminspace/enabled": False,
-    }
-    for key, value in settings.items():
-        try:
-            config.insert_json5(key, json.dumps(value))
-        except Exception as exc:  # zenoh.ZError
-            raise ValueError(f"zenoh config {key} = {value!r} rejected: {exc}") from None
-    return config
+    return zenoh_config(mode, tuple(listen), (), allow_non_loopback=allow_non_loopback, allow_router=True)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -82,27 +62,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError as exc:
         print(f"hub: {exc}", file=sys.stderr)
         return 2
-    import zenoh
-
-    stop = threading.Event()
-
-    def _on_signal(_signum: int, _frame: object) -> None:
-        stop.set()
-
-    signal.signal(signal.SIGTERM, _on_signal)
-    signal.signal(signal.SIGINT, _on_signal)
-    try:
-        session = zenoh.open(config)
-    except Exception as exc:
-        print(f"hub: cannot open zenoh {args.mode} on {args.listen}: {exc}", file=sys.stderr)
-        return 1
-    try:
-        print("READY " + " ".join(resolve_listen_endpoints(args.listen)), flush=True)
-        while not stop.wait(0.5):
-            pass
-    finally:
-        session.close()
-    return 0
+    return serve(config, args.listen, "hub", f"zenoh {args.mode} on {args.listen}")
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -183,7 +183,7 @@ def test_sil_killed_the_daemon_reports_the_link_lost_and_recovers_when_it_return
         ctx["sil"].signal(9)
         ctx["sil"].popen.wait(5)
         notes["lost"] = daemon.wait_for(r"event=link_lost", 10) is not None
-        notes["stale"] = "event=telemetry_stale" in daemon.text()
+        notes["stale"] = daemon.wait_for(r"event=telemetry_stale", 10) is not None  # logged just after
         time.sleep(0.5)
         assert daemon.popen.poll() is None, "the daemon died with the vessel"
         sil = _sil_restart(ctx)

@@ -17,7 +17,6 @@ import math
 import os
 import queue
 import re
-import socket
 import subprocess
 import sys
 import threading
@@ -28,6 +27,7 @@ from pathlib import Path
 import pytest
 
 from guidance_service.geodesy import GeodeticOrigin, geodetic_to_ned, ned_to_geodetic
+from sil_vessel.harness.procs import free_port
 
 pytestmark = [pytest.mark.sil, pytest.mark.timeout(180)]
 
@@ -36,12 +36,6 @@ ORIGIN = GeodeticOrigin()  # the SIL's default [origin]; home = the start positi
 # the longest setpoint failsafe: MAVSDK streams offboard setpoints at 20 Hz of wall time (4 Hz of
 # simulated time at 5x), and a loaded machine may stall the client for a second or more
 SIL_CONFIG = "[autopilot]\nsetpoint_timeout_s = 10.0\n"
-
-
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.fixture

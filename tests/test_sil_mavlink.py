@@ -21,6 +21,8 @@ from pathlib import Path
 
 import pytest
 
+from sil_vessel.harness.procs import free_port
+
 os.environ["MAVLINK20"] = "1"
 from pymavlink import mavutil
 
@@ -32,12 +34,6 @@ REPO = Path(__file__).resolve().parents[1]
 POS_YAW = 0b1001_1111_1000  # use x, y, yaw
 VEL_ONLY = 0b1101_1100_0111  # use vx, vy
 KEY = bytes(range(32))
-
-
-def free_port(kind: int = socket.SOCK_DGRAM) -> int:
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @dataclass

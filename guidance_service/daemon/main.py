@@ -534,6 +534,7 @@ class Daemon:
             link.send(answer_message(ms))
         stats.answers += 1
         return self._exit_when_complete(cycle, now, wall)
+
     def _tell_table_own_ship(self) -> None:
         """Own position, velocity and origin for the table's capacity ranking and jump check."""
         from guidance_service.frames import body_to_ned

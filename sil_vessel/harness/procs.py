@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import random
 import re
 import signal
 import socket
@@ -32,9 +33,37 @@ DASHBOARD_PORT = 8080
 ZENOH_LISTENING = r"listening zenoh=(tcp/[0-9.]+:\d+)"
 
 
+#: where :func:`free_port` draws from when the kernel's ephemeral range cannot be read
+_FALLBACK_EPHEMERAL = (32768, 60999)
+_PICK = random.SystemRandom()
+
+
+def _ephemeral_range() -> tuple[int, int]:
+    try:
+        lo, hi = (int(x) for x in Path("/proc/sys/net/ipv4/ip_local_port_range").read_text().split())
+        return lo, hi
+    except (OSError, ValueError):
+        return _FALLBACK_EPHEMERAL
+
+
 def free_port(kind: int = socket.SOCK_DGRAM) -> int:
-    """A loopback port (UDP by default) the kernel found free a moment ago: only for a MAVLink URL,
-    which cannot ask for port 0; the child's ``listening mavlink=`` line confirms its bind."""
+    """A loopback port (UDP by default) free a moment ago, for a MAVLink URL (which cannot ask for
+    port 0; the child's ``listening mavlink=`` line confirms its bind).
+
+    Drawn at random BELOW the kernel's ephemeral range, so no port-0 bind of another process
+    (Zenoh listeners, clients' source ports) can take it between this probe and the child's bind;
+    only another explicit picker could, with the same small chance. Falls back to a kernel-chosen
+    port when 200 draws find nothing free."""
+    lo = max(1024, _ephemeral_range()[0] - 12000)
+    hi = _ephemeral_range()[0] - 1
+    for _ in range(200):
+        port = _PICK.randint(lo, hi)
+        with socket.socket(socket.AF_INET, kind) as s:
+            try:
+                s.bind(("127.0.0.1", port))
+            except OSError:
+                continue
+            return port
     with socket.socket(socket.AF_INET, kind) as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])

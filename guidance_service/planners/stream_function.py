@@ -696,14 +696,11 @@ def _apply_rules(
         Role.STAND_ON,
     )
     notes: list[str] = []
-    allowed: list[bool] = []
-    kept = -1
-    changed = False
+    nar = _Narrowing(admissible, notes)
     dn_l: list[float] = []
     de_l: list[float] = []
     duty_arrays: dict[tuple[float, float], np.ndarray] = {}
     duty_seen: dict[tuple[float, float], tuple[int, bool]] = {}
-    version = 0  # bumped whenever a rule removes candidates
     onset_of = (
         {e.obstacle_id: c for e, c in zip(inp.encounters, inp.onset_courses, strict=True) if c == c}
         if inp.onset_courses
@@ -738,26 +735,13 @@ def _apply_rules(
                     rule = duty_arrays[key] = altered_from(ref, alt, dn, de)
                 duty_rules.append((key, "Rule 8(b) substantial alteration from the onset course", rule))
             for key, name, rule in duty_rules:
-                if kept < 0:
-                    allowed = admissible.tolist()
-                    kept = allowed.count(True)
                 seen = duty_seen.get(key)
-                if seen is not None and seen[0] == version:  # the same rule on the same set again
+                if seen is not None and seen[0] == nar.version:  # the same rule on the same set again
                     if seen[1]:
                         notes.append(f"{enc.obstacle_id}: {name} would remove all candidates, skipped")
                     continue
-                removed = [j for j in np.flatnonzero(~rule).tolist() if allowed[j]]
-                k = kept - len(removed)
-                if not k:
-                    notes.append(f"{enc.obstacle_id}: {name} would remove all candidates, skipped")
-                elif removed:
-                    notes.append(f"{enc.obstacle_id}: {name} removed {len(removed)}")
-                    for j in removed:
-                        allowed[j] = False
-                    kept = k
-                    changed = True
-                    version += 1
-                duty_seen[key] = (version, not k)
+                skipped = not nar.apply(enc.obstacle_id, name, nar.rejected_by(rule))
+                duty_seen[key] = (nar.version, skipped)
         if sit is overtaken or (sit is crossing and enc.role is stand_on):
             if stand_on_acts(
                 enc.cpa_m,
@@ -781,23 +765,7 @@ def _apply_rules(
                     away = turn_away(state[2] / speed, state[3] / speed, side, sin_turn, dn, de)
                     acts.append(("Rule 17(b) turn away from its track", away))
                 for name, rule in acts:
-                    if kept < 0:
-                        allowed = admissible.tolist()
-                        kept = allowed.count(True)
-                    removed = [
-                        j for j, (a, r) in enumerate(zip(allowed, rule.tolist(), strict=True)) if a and not r
-                    ]
-                    k = kept - len(removed)
-                    if not k:
-                        notes.append(f"{enc.obstacle_id}: {name} would remove all candidates, skipped")
-                        continue
-                    if removed:
-                        notes.append(f"{enc.obstacle_id}: {name} removed {len(removed)}")
-                        for j in removed:
-                            allowed[j] = False
-                        kept = k
-                        changed = True
-                        version += 1
+                    nar.apply(enc.obstacle_id, name, nar.rejected_by(rule))
                 continue
             elif giving_way:
                 if not suspended:
@@ -807,18 +775,12 @@ def _apply_rules(
             elif params.stand_on_half_angle_deg < 90.0:
                 name = "Rule 17(a) keep course"
                 half = math.radians(params.stand_on_half_angle_deg)
-                among = np.array(allowed, dtype=bool) if changed else admissible
-                rule = within_course(cone_ref, half, dn, de, among)
+                rule = within_course(cone_ref, half, dn, de, nar.result())
             else:
                 continue
-            if kept < 0:
-                allowed = admissible.tolist()
-                kept = allowed.count(True)
-            removed = [j for j, (a, r) in enumerate(zip(allowed, rule.tolist(), strict=True)) if a and not r]
+            removed = nar.rejected_by(rule)
         elif bow_ok and (sit is crossing or sit is overtaking):
-            if kept < 0:
-                allowed = admissible.tolist()
-                kept = allowed.count(True)
+            allowed = nar.flags()
             # colregs_filter.bow_line / crosses_ahead (the one not-ahead-of-bow rule), evaluated
             # only at the still allowed candidates
             if reach < 0.0:
@@ -828,7 +790,7 @@ def _apply_rules(
                     reach = float((np.abs(step_vec) if step_len is None else step_len).max())
             line = bow_line(origin_n, origin_e, state, speed, reach)
             if line is None:  # keeps every candidate
-                if not kept:
+                if not nar.kept:
                     notes.append(f"{enc.obstacle_id}: {_bow_rule(sit)} would remove all candidates, skipped")
                 continue
             name = _bow_rule(sit)
@@ -840,18 +802,56 @@ def _apply_rules(
             ]
         else:
             continue
-        k = kept - len(removed)
+        nar.apply(enc.obstacle_id, name, removed)
+    return nar.result(), tuple(notes)
+
+
+class _Narrowing:
+    """The candidate flags of :func:`_apply_rules` as its rules narrow them, as a Python list
+    (made on first use): a rule that would leave no candidate is skipped and noted
+    (:func:`narrow_mask`); ``version`` counts the changes."""
+
+    __slots__ = ("admissible", "allowed", "changed", "kept", "notes", "version")
+
+    def __init__(self, admissible: np.ndarray, notes: list[str]) -> None:
+        self.admissible = admissible
+        self.notes = notes
+        self.allowed: list[bool] = []
+        self.kept = -1
+        self.changed = False
+        self.version = 0
+
+    def flags(self) -> list[bool]:
+        """The allowed flags (the admissible ones until a rule removes some)."""
+        if self.kept < 0:
+            self.allowed = self.admissible.tolist()
+            self.kept = self.allowed.count(True)
+        return self.allowed
+
+    def rejected_by(self, rule: np.ndarray) -> list[int]:
+        """The indices, ascending, of the allowed candidates ``rule`` (a boolean array) rejects."""
+        allowed = self.flags()
+        return [j for j in np.flatnonzero(~rule).tolist() if allowed[j]]
+
+    def apply(self, who: str, name: str, removed: list[int]) -> bool:
+        """Remove the allowed candidates ``removed`` for rule ``name`` of encounter ``who``, with a
+        note; False (and a note) when that would remove all, the set kept."""
+        k = self.kept - len(removed)
         if not k:
-            notes.append(f"{enc.obstacle_id}: {name} would remove all candidates, skipped")
-            continue
+            self.notes.append(f"{who}: {name} would remove all candidates, skipped")
+            return False
         if removed:
-            notes.append(f"{enc.obstacle_id}: {name} removed {len(removed)}")
+            self.notes.append(f"{who}: {name} removed {len(removed)}")
             for j in removed:
-                allowed[j] = False
-            kept = k
-            changed = True
-            version += 1
-    return (np.array(allowed, dtype=bool) if changed else admissible), tuple(notes)
+                self.allowed[j] = False
+            self.kept = k
+            self.changed = True
+            self.version += 1
+        return True
+
+    def result(self) -> np.ndarray:
+        """The allowed candidates as a boolean array (``admissible`` itself when unchanged)."""
+        return np.array(self.allowed, dtype=bool) if self.changed else self.admissible
 
 
 def _bow_rule(sit: Situation) -> str:

@@ -8,7 +8,7 @@ are constrained to the feasible set
   ``F_max`` (``n = layout.polygon_sides``), vertices at angles ``2 pi k / n`` (so for ``n``
   divisible by 4 the pure surge/sway forces ``F_max`` are reachable): half-planes
   ``cos(t_k) f_x + sin(t_k) f_y <= F_max cos(pi/n)``, ``t_k = (2k + 1) pi / n``;
-* tunnel ``i``: ``-F_max <= f_i <= F_max``;
+* tunnel ``i``: ``-F_max <= f_i <= F_max``; fixed propeller ``i``: ``-F_rev <= f_i <= F_max``;
 
 written ``G f <= h`` and built once at construction.
 
@@ -35,6 +35,12 @@ of ``tau`` is one 3-column matrix-vector product. Feasible commands whose pseudo
 forces already lie inside the polygons need no QP at all (``z = 0`` is optimal). Stage 2 is a
 weighted compromise, not a strict lexicographic priority: with the defaults, the sway and yaw
 errors are about 1e-3 of the surge error when only surge is infeasible.
+
+A rank-deficient layout (the Otter: two fixed propellers, no sway force) cannot produce every
+``tau``. The part of ``tau`` outside the range of B (for the Otter: the sway force Y) is not
+actuated: it is dropped before both stages (``tau_a = B B^+ tau``), so the result reproduces X
+and N exactly when they are within the limits, ``tau_achieved`` has no Y, ``tau_error`` carries
+the requested Y, and ``saturated`` refers to the actuated components only.
 
 If the QP solver fails (an exception or no solution), the clipped pseudo-inverse of
 :mod:`guidance_service.allocation.rectangular` is returned with ``fallback=True``.
@@ -85,7 +91,7 @@ class QpAllocatorParams:
 
 
 def polygon_constraints(config: ThrusterConfiguration, sides: int) -> tuple[np.ndarray, np.ndarray]:
-    """``(G, h)`` with ``G f <= h`` the inscribed-polygon VSP limits and the tunnel limits."""
+    """``(G, h)`` with ``G f <= h`` the inscribed-polygon VSP limits and the tunnel and fixed limits."""
     if sides < 3:
         raise ValueError(f"polygon needs at least 3 sides, got {sides}")
     n_f = config.n_forces
@@ -93,7 +99,8 @@ def polygon_constraints(config: ThrusterConfiguration, sides: int) -> tuple[np.n
     rhs: list[float] = []
     apothem = math.cos(math.pi / sides)
     thetas = [(2 * k + 1) * math.pi / sides for k in range(sides)]
-    for cols, kind, fmax in zip(config.columns, config.kinds, config.max_force_n, strict=True):
+    rev = config.reverse_force_n or config.max_force_n
+    for cols, kind, fmax, frev in zip(config.columns, config.kinds, config.max_force_n, rev, strict=True):
         if kind == "vsp":
             for t in thetas:
                 row = np.zeros(n_f)
@@ -102,11 +109,11 @@ def polygon_constraints(config: ThrusterConfiguration, sides: int) -> tuple[np.n
                 rows.append(row)
                 rhs.append(fmax * apothem)
         else:
-            for sign in (1.0, -1.0):
+            for sign, limit in ((1.0, fmax), (-1.0, frev)):
                 row = np.zeros(n_f)
                 row[cols[0]] = sign
                 rows.append(row)
-                rhs.append(fmax)
+                rhs.append(limit)
     return np.array(rows), np.array(rhs)
 
 
@@ -130,13 +137,14 @@ def polygon_vertices(config: ThrusterConfiguration, sides: int) -> list[np.ndarr
     """Per thruster, the vertices of its feasible force set as generalised forces ``B_i f_i``."""
     B = config.B_array
     out: list[np.ndarray] = []
-    for cols, kind, fmax in zip(config.columns, config.kinds, config.max_force_n, strict=True):
+    rev = config.reverse_force_n or config.max_force_n
+    for cols, kind, fmax, frev in zip(config.columns, config.kinds, config.max_force_n, rev, strict=True):
         if kind == "vsp":
             ang = 2.0 * math.pi * np.arange(sides) / sides
             pts = fmax * np.stack([np.cos(ang), np.sin(ang)], axis=1)  # (sides, 2)
             out.append(pts @ B[:, list(cols)].T)
         else:
-            out.append(np.array([[fmax], [-fmax]]) @ B[:, list(cols)].T)
+            out.append(np.array([[fmax], [-frev]]) @ B[:, list(cols)].T)
     return out
 
 
@@ -179,6 +187,7 @@ class QpAllocator:
     config: ThrusterConfiguration = field(init=False, repr=False)
     _pinv: RectangularAllocator = field(init=False, repr=False)
     _b_pinv: np.ndarray = field(init=False, repr=False)  # n_f x 3
+    _range: np.ndarray | None = field(init=False, repr=False)  # B B^+ (3 x 3) when rank(B) < 3
     _null: np.ndarray = field(init=False, repr=False)  # n_f x n_z
     _ams_a: np.ndarray | None = field(init=False, repr=False)
     _ams_b: np.ndarray | None = field(init=False, repr=False)
@@ -220,6 +229,7 @@ class QpAllocator:
             "config": config,
             "_pinv": RectangularAllocator(self.layout),
             "_b_pinv": _frozen(Bp),
+            "_range": None if rank == 3 else _frozen(B @ Bp),
             "_null": _frozen(Z),
             "_ams_a": None if facets is None else _frozen(facets[0]),
             "_ams_b": None if facets is None else _frozen(facets[1]),
@@ -292,6 +302,8 @@ class QpAllocator:
         """Allocate ``tau = (X, Y, N)`` within the thruster limits (two stages, module docstring)."""
         X, Y, N = check_tau(tau)
         t = np.array((X, Y, N))
+        if self._range is not None:  # drop what the layout cannot actuate (module docstring)
+            t = self._range @ t
         f: np.ndarray | None = None
         name = self.params.solver
         solver = f"qp:{name}"
@@ -316,7 +328,8 @@ def max_generalised_forces(layout: ThrusterLayout = CSE1_THRUSTERS) -> Vec3:
 
     Each is the LP ``max t  s.t.  B f = t e_j, G f <= h`` over the same polygon limits as
     :class:`QpAllocator`, evaluated in both directions; the smaller magnitude is returned so
-    that ``+-1`` of a normalised command (MANUAL_CONTROL) is achievable both ways.
+    that ``+-1`` of a normalised command (MANUAL_CONTROL) is achievable both ways; 0 for an axis
+    the layout does not actuate (the Otter's Y).
     """
     config = build_configuration(layout)
     B = config.B_array
@@ -344,5 +357,5 @@ def max_generalised_forces(layout: ThrusterLayout = CSE1_THRUSTERS) -> Vec3:
             if res.status != 0:
                 raise ValueError(f"max_generalised_forces: LP failed for axis {j}: {res.message}")
             best = min(best, float(res.x[-1]))
-        out.append(best)
+        out.append(max(0.0, best))
     return (out[0], out[1], out[2])

@@ -8,7 +8,11 @@ bad values. ``deploy/sil-vessel.example.toml`` documents every key with its defa
 Tables: ``[mavlink]`` (endpoints, ids, signing), ``[origin]`` (geodetic origin of the local NED
 frame, :class:`~guidance_service.geodesy.GeodeticOrigin`), ``[sim]`` (speedup, plant/control
 rates, start pose, scenario), ``[autopilot]`` (failsafe and setpoint limits),
-``[station_keeping]`` (the onboard DP controller, see :mod:`sil_vessel.station_keeping`),
+``[vessel]`` (the vessel profile, :class:`~guidance_service.params.profile.VesselConfig`:
+``profile = "cse1"`` (default), ``"otter"`` or a path; a scenario's ``[vessel]`` wins),
+``[station_keeping]`` (the onboard DP controller of a fully actuated vessel, see
+:mod:`sil_vessel.station_keeping`), ``[steering]`` (the heading-and-speed steering of an
+underactuated one, :class:`~guidance_service.control.steering.SteeringParams`),
 ``[telemetry]`` (default stream rates), ``[battery]`` (the simulated battery), ``[zenoh]``
 (:class:`~guidance_service.bus.session.ZenohParams`, shared with ``guidance-service``)
 and ``[traffic]`` (:class:`~sil_vessel.traffic.TrafficParams`, the simulated AIS-like tracks).
@@ -22,10 +26,12 @@ from dataclasses import dataclass
 from typing import Any
 
 from guidance_service.bus.session import ZenohParams
+from guidance_service.control.steering import SteeringParams
 from guidance_service.geodesy import GeodeticOrigin
 from guidance_service.mavlink.dialect import check_message_names
 from guidance_service.mavlink.endpoint import check_connection_string
 from guidance_service.params.load import read_toml
+from guidance_service.params.profile import VesselConfig
 from guidance_service.params.schema import ParamError, field_spec, from_mapping
 from sil_vessel.traffic import TrafficParams
 
@@ -195,7 +201,8 @@ class BatteryConfig:
 
 @dataclass(frozen=True, slots=True)
 class StationKeepingConfig:
-    """``[station_keeping]``: gains of the cascaded DP/heading controller (GUIDED and HOLD).
+    """``[station_keeping]``: gains of the cascaded DP/heading controller (GUIDED and HOLD) of a
+    fully actuated vessel (an underactuated profile is steered with ``[steering]``).
 
     Position loop ``v_d = v_ff + sat(k_pos e_ned, max_speed)``, velocity loop
     ``tau = M k_vel (nu_d - nu) + D nu_d``; with ``k_vel = 4 k_pos`` each axis is a critically
@@ -249,10 +256,12 @@ class SilConfig:
     """The whole ``sil-vessel`` configuration."""
 
     mavlink: MavlinkConfig = field_spec(MavlinkConfig())
+    vessel: VesselConfig = field_spec(VesselConfig())
     origin: GeodeticOrigin = field_spec(GeodeticOrigin())
     sim: SimConfig = field_spec(SimConfig())
     autopilot: AutopilotConfig = field_spec(AutopilotConfig())
     station_keeping: StationKeepingConfig = field_spec(StationKeepingConfig())
+    steering: SteeringParams = field_spec(SteeringParams())
     telemetry: TelemetryConfig = field_spec(TelemetryConfig())
     battery: BatteryConfig = field_spec(BatteryConfig())
     zenoh: ZenohParams = field_spec(ZenohParams())

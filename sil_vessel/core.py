@@ -56,9 +56,9 @@ from guidance_service.allocation import QpAllocator, build_configuration, max_ge
 from guidance_service.allocation.result import AllocationResult
 from guidance_service.frames import wrap_pi
 from guidance_service.geodesy import GeodeticOrigin, geodetic_to_ned
-from guidance_service.models.cse1 import CSE1_MODEL, Cse1Model, VesselState
+from guidance_service.models.cse1 import Cse1Model, VesselState
 from guidance_service.models.integrators import rk4_step
-from guidance_service.params import CSE1_THRUSTERS, ThrusterLayout
+from guidance_service.params import ThrusterLayout
 from guidance_service.sim.scenario import Scenario
 from sil_vessel import autopilot as ap
 from sil_vessel import parameters as pm
@@ -68,6 +68,7 @@ from sil_vessel.config import SilConfig
 from sil_vessel.mission import MAV_CMD_DO_SET_MISSION_CURRENT, MissionItem, MissionServer
 from sil_vessel.station_keeping import (
     StationKeeper,
+    Underactuated,
     reference_from_hold,
     reference_from_target,
     reference_toward,
@@ -103,10 +104,15 @@ class SilCore:
         cfg: SilConfig,
         scenario: Scenario | None = None,
         n_links: int = 1,
-        model: Cse1Model = CSE1_MODEL,
-        layout: ThrusterLayout = CSE1_THRUSTERS,
+        model: Cse1Model | None = None,
+        layout: ThrusterLayout | None = None,
     ) -> None:
         self.cfg = cfg
+        # the vessel: the scenario's [vessel] profile, else the config's (model/layout override it)
+        vessel = scenario.vessel if scenario is not None and scenario.vessel is not None else cfg.vessel
+        self.profile = vessel.load()
+        model = model if model is not None else Cse1Model(self.profile.model)
+        layout = layout if layout is not None else self.profile.thrusters
         sim = cfg.sim
         self.rate_hz = sim.plant_rate_hz
         self.dt_s = 1.0 / sim.plant_rate_hz
@@ -116,7 +122,7 @@ class SilCore:
         self.allocator = QpAllocator(layout)
         self.thrusters = build_configuration(layout)
         self.tau_max = max_generalised_forces(layout)
-        self.keeper = StationKeeper(cfg.station_keeping, model, self.tau_max)
+        self.keeper = self._keeper(cfg)
         if scenario is not None:
             n0, e0 = scenario.own.start_m
             h0 = scenario.own.heading_rad
@@ -149,6 +155,12 @@ class SilCore:
         self.internal_errors = 0
         self.battery_used_wh = 0.0
         self.battery_power_w = cfg.battery.idle_power_w
+
+    def _keeper(self, cfg: SilConfig) -> StationKeeper:
+        """The DP controller, or the steering of an underactuated profile (station_keeping)."""
+        p = self.profile
+        ua = None if p.fully_actuated else Underactuated(cfg.steering, p.max_speed_mps, p.max_yaw_rate_rps)
+        return StationKeeper(cfg.station_keeping, self.model, self.tau_max, ua)
 
     # ---- time ---------------------------------------------------------------------------
     @property
@@ -326,7 +338,7 @@ class SilCore:
             self.cfg = pm.config_from_table(self.cfg, tr.state)
             self.ap_params = autopilot_params(self.cfg)
             self.ap = ap.retime_failsafe(self.ap, p.setpoint_timeout_s, self.ap_params.setpoint_timeout_s)
-            self.keeper = StationKeeper(self.cfg.station_keeping, self.model, self.tau_max)
+            self.keeper = self._keeper(self.cfg)
         dest = None if tr.broadcast else link
         out: Out = [(dest, _param_value(v)) for v in tr.values]
         out.extend((None, tm.statustext(x.severity, x.text)) for x in tr.texts)

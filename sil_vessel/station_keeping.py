@@ -20,6 +20,13 @@ Finally each component of ``tau`` is clipped to the vessel's maximum generalised
 axis (``max_generalised_forces``); the allocator then distributes it over the thrusters.
 
 A position with a velocity is a moving reference: ``p_ref(t) = p + v (t - t_setpoint)``.
+
+An underactuated profile (``actuation = "underactuated"``, the Otter: no sway force) is not
+station-kept by this cascade but steered like ArduPilot Rover (heading and speed towards the
+reference, loitering bow-on at a still one: :func:`guidance_service.control.steering.steer`,
+gains ``[steering]``, speed and turn-rate limits from the profile); its ``tau`` has ``Y = 0``
+and is not clipped here (the allocator keeps the propellers within their limits). A velocity-
+or heading-only reference is steered from where the vessel is.
 """
 
 from __future__ import annotations
@@ -27,6 +34,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from guidance_service.control.steering import SteeringParams, steer
 from guidance_service.frames import angle_diff, ned_to_body
 from guidance_service.models.cse1 import Cse1Model, VesselState
 from sil_vessel.autopilot import GuidedTarget, HoldPoint
@@ -89,14 +97,27 @@ def _clip(x: float, lim: float) -> float:
 
 
 @dataclass(frozen=True, slots=True)
+class Underactuated:
+    """How an underactuated hull is steered: the gains and the profile's speed and turn-rate limits."""
+
+    steering: SteeringParams
+    max_speed_mps: float
+    max_yaw_rate_rps: float
+
+
+@dataclass(frozen=True, slots=True)
 class StationKeeper:
-    """The cascaded DP controller of the module docstring, for one model and force envelope."""
+    """The cascaded DP controller of the module docstring, for one model and force envelope;
+    with ``underactuated`` set, the Rover-style steering instead."""
 
     params: StationKeepingConfig
     model: Cse1Model
     tau_max: Vec3
+    underactuated: Underactuated | None = None
 
     def __post_init__(self) -> None:
+        if self.underactuated is not None:
+            return
         if len(self.tau_max) != 3 or not all(math.isfinite(t) and t > 0.0 for t in self.tau_max):
             raise ValueError(f"tau_max must be three positive finite numbers, got {self.tau_max!r}")
 
@@ -123,7 +144,17 @@ class StationKeeper:
         return (u_d, v_d, r_d)
 
     def tau(self, ref: Reference, state: VesselState) -> Vec3:
-        """``tau = clip(M K_v (nu_d - nu) + D nu_d, tau_max)`` (see the module docstring)."""
+        """``tau = clip(M K_v (nu_d - nu) + D nu_d, tau_max)`` (see the module docstring); for an
+        underactuated hull the steering's ``(X, 0, N)``."""
+        ua = self.underactuated
+        if ua is not None:
+            north, east = ref.north_m, ref.east_m
+            if north is None or east is None:
+                north, east = state.north_m, state.east_m
+            return steer(
+                ua.steering, self.model, state, north, east, ref.vel_north_mps, ref.vel_east_mps,
+                ref.heading_rad, ua.max_speed_mps, ua.max_yaw_rate_rps,
+            ).tau  # fmt: skip
         m = self.model
         kv = self.params.velocity_gain_1ps
         kr = self.params.yaw_rate_gain_1ps

@@ -105,10 +105,8 @@ def steer(
         u_d *= max(0.0, math.cos(angle_diff(psi_d, psi)))
     else:
         bearing = math.atan2(de, dn) if dist > 0.0 else psi
-        if dist > p.loiter_deadband_m:
-            psi_d = bearing
-        else:
-            psi_d = heading_rad if heading_rad is not None else psi
+        keep = heading_rad if heading_rad is not None else psi
+        psi_d = bearing if dist > p.loiter_deadband_m else keep
         u_d = _sat(
             p.position_gain_1ps * dist * math.cos(angle_diff(bearing, psi)), -max_speed_mps, max_speed_mps
         )

@@ -12,12 +12,14 @@
     start_m = [8.0, 0.0]          # north, east
     heading_deg = 180.0           # clockwise from north
     target_m = [-8.0, 0.0]
-    speed_mps = 0.2
+    speed_mps = 0.2               # optional: default the profile's service speed
     [[obstacles]]
     id = "ts1"
     position_m = [-2.0, 0.3]
     velocity_mps = [0.1, 0.0]     # north, east
     radius_m = 1.5
+    [vessel]                      # optional: the vessel profile (docs/vessels.md); default cse1
+    profile = "otter"             # a bundled name or a path (relative: to the scenario file)
     [planner.nf]                  # optional overrides of Table 7.3
     kappa = 1.6
     [planner.sf]                  # optional overrides of Table 7.4
@@ -37,6 +39,7 @@ from pathlib import Path
 from typing import Any
 
 from guidance_service.params.load import read_toml
+from guidance_service.params.profile import VesselConfig, is_path
 from guidance_service.params.schema import ParamError, field_spec, from_mapping
 from guidance_service.planners import registry
 from guidance_service.world import Obstacle, Workspace
@@ -80,7 +83,8 @@ class ObstacleSpec:
 
 @dataclass(frozen=True, slots=True)
 class Scenario:
-    """A validated scenario. ``planner`` holds the raw ``[planner.nf]``/``[planner.sf]`` tables."""
+    """A validated scenario. ``planner`` holds the raw ``[planner.nf]``/``[planner.sf]`` tables;
+    ``vessel`` is None without a ``[vessel]`` table (the caller's vessel, CSE1 by default)."""
 
     name: str
     duration_s: float
@@ -90,13 +94,19 @@ class Scenario:
     planner: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     description: str = ""
     source: str = ""
+    vessel: VesselConfig | None = None
+
+    @property
+    def vessel_profile(self) -> str:
+        """The profile the scenario sails: its ``[vessel] profile``, else ``cse1``."""
+        return self.vessel.profile if self.vessel is not None else VesselConfig().profile
 
     def obstacles_at(self, t_s: float) -> tuple[Obstacle, ...]:
         """All obstacles at time ``t_s`` (constant-velocity motion from t = 0)."""
         return tuple(o.to_obstacle().predicted(t_s) for o in self.obstacles)
 
 
-_TOP_KEYS = {"name", "description", "duration_s", "workspace", "own", "obstacles", "planner"}
+_TOP_KEYS = {"name", "description", "duration_s", "workspace", "own", "obstacles", "planner", "vessel"}
 
 
 def validate_planner_overrides(planner: Mapping[str, Any]) -> None:
@@ -126,7 +136,16 @@ def scenario_from_mapping(data: Mapping[str, Any], source: str = "") -> Scenario
     if isinstance(duration, bool) or not isinstance(duration, int | float) or not 0 < duration <= 1e6:
         raise ParamError("duration_s", f"must be in (0, 1e6] seconds, got {duration!r}")
     workspace = from_mapping(Workspace, data.get("workspace", {}), "workspace")
-    own = from_mapping(OwnSpec, data.get("own", {}), "own")
+    vessel = None
+    if "vessel" in data:
+        vessel = from_mapping(VesselConfig, data["vessel"], "vessel")
+        if is_path(vessel.profile) and source and not Path(vessel.profile).is_absolute():
+            vessel = VesselConfig(str(Path(source).parent / vessel.profile))
+        profile = vessel.load()  # errors name vessel.profile
+    own_data = dict(data.get("own", {})) if isinstance(data.get("own", {}), Mapping) else data.get("own")
+    if vessel is not None and isinstance(own_data, dict) and "speed_mps" not in own_data:
+        own_data["speed_mps"] = profile.service_speed_mps
+    own = from_mapping(OwnSpec, own_data if own_data is not None else {}, "own")
     raw_obs = data.get("obstacles", [])
     if not isinstance(raw_obs, list):
         raise ParamError("obstacles", "expected an array of tables ([[obstacles]])")
@@ -149,6 +168,7 @@ def scenario_from_mapping(data: Mapping[str, Any], source: str = "") -> Scenario
         planner={k: dict(v) for k, v in planner.items()},
         description=description,
         source=source,
+        vessel=vessel,
     )
 
 

@@ -407,7 +407,10 @@ def test_loop_params_reject_bad_values():
     with pytest.raises(ValueError):
         dl.LoopParams(setpoint_mode="velocity")
     with pytest.raises(ValueError):
-        dl.LoopParams(max_forces_n=(1.0, 0.0, 1.0))
+        dl.LoopParams(max_forces_n=(1.0, -1.0, 1.0))
+    with pytest.raises(ValueError, match="every axis actuated"):  # 0: not actuated (the Otter's Y)
+        dl.LoopParams(setpoint_mode="thrust", max_forces_n=(1.0, 0.0, 1.0))
+    assert dl.LoopParams(max_forces_n=(1.0, 0.0, 1.0)).max_forces_n[1] == 0.0  # position mode: unused
     with pytest.raises(ValueError):
         dl.MissionPlan((dl.Target(1, 0.0, 0.0),), start_index=3)
 

@@ -3,6 +3,7 @@
 Tables (``deploy/guidance-service.example.toml`` lists every key with its default and doc)::
 
     vessel_id = "cse1"     # top level: the vessel's id (Zenoh keys, logs, own Track)
+    [vessel]               # the vessel profile (docs/vessels.md): cse1 (default), otter or a path
     [mavlink]              # the autopilot link (MavlinkConfig)
     [control]              # setpoint mode, control rate, backstepping gains, force maxima
     [guidance]             # planner (registered method), fallback chain, parameters, encounters, paths
@@ -47,6 +48,7 @@ from guidance_service.mavlink.ais_out import AisOutParams
 from guidance_service.mavlink.dialect import check_message_names
 from guidance_service.mavlink.endpoint import check_connection_string
 from guidance_service.params.load import read_toml
+from guidance_service.params.profile import VesselConfig
 from guidance_service.params.schema import ParamError, describe, field_spec, from_mapping, to_mapping
 from guidance_service.planners import registry
 from guidance_service.tracks.params import TrackTableParams
@@ -164,10 +166,9 @@ class ControlConfig:
     max_forces_n: tuple[float, ...] = field_spec(
         (),
         lo=0.0,
-        lo_open=True,
         unit="N, N, N m",
-        doc="X, Y, N that MANUAL_CONTROL x, y, r = +-1000 stand for; empty = the CSE1 maxima "
-        "(allocation.max_generalised_forces), which sil-vessel uses",
+        doc="X, Y, N that MANUAL_CONTROL x, y, r = +-1000 stand for; empty = the vessel profile's maxima "
+        "(allocation.max_generalised_forces), which sil-vessel uses; 0 = axis not actuated",
     )
     arrival_radius_m: float = field_spec(
         0.25, lo=0.0, lo_open=True, hi=100.0, unit="m", doc="the final target is reached this close"
@@ -199,6 +200,8 @@ class ControlConfig:
             raise ParamError(
                 "max_forces_n", f"expected 3 values (X, Y, N) or none, got {len(self.max_forces_n)}"
             )
+        if self.setpoint_mode == "thrust" and any(f == 0.0 for f in self.max_forces_n):
+            raise ParamError("max_forces_n", "thrust mode needs every axis actuated (no 0)")
 
 
 @dataclass(frozen=True, slots=True)
@@ -401,6 +404,7 @@ class DaemonConfig:
     """The whole ``guidance-service`` configuration."""
 
     vessel_id: str = field_spec("cse1", doc="the vessel's id: Zenoh key chunk, log field, own Track id")
+    vessel: VesselConfig = field_spec(VesselConfig(), doc="vessel profile")
     mavlink: MavlinkConfig = field_spec(MavlinkConfig(), doc="autopilot link")
     control: ControlConfig = field_spec(ControlConfig(), doc="commanding the vessel")
     guidance: GuidanceParams = field_spec(GuidanceParams(), doc="stepwise guidance")
@@ -422,6 +426,13 @@ class DaemonConfig:
         except ValueError as exc:
             raise ParamError("vessel_id", str(exc)) from None
         registry.get(self.guidance.method, "guidance.method")  # a registered planner, else ParamError
+        profile = self.vessel.load()  # errors name vessel.profile
+        if self.control.setpoint_mode == "thrust" and not profile.fully_actuated:
+            raise ParamError(
+                "control.setpoint_mode",
+                f"thrust mode needs a fully actuated vessel; profile {profile.name!r} is {profile.actuation} "
+                '(no sway force): use setpoint_mode = "position"',
+            )
         if self.mission.source == "config":
             for i, (n, e) in enumerate(self.mission.waypoints_m):
                 if not self.workspace.contains(n, e):
@@ -459,9 +470,14 @@ def _deep_copy(data: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def config_from_mapping(data: Mapping[str, Any]) -> DaemonConfig:
-    """Validate a parsed TOML mapping into a :class:`DaemonConfig`."""
+    """Validate a parsed TOML mapping into a :class:`DaemonConfig`. Without ``guidance.speed_mps``
+    the path speed is the vessel profile's service speed (CSE1: 0.2 m/s, the thesis' U)."""
     if not isinstance(data, Mapping):
         raise ParamError("", "expected a table")
+    guidance = data.get("guidance", {})
+    if isinstance(guidance, Mapping) and "speed_mps" not in guidance:
+        vessel = from_mapping(VesselConfig, data.get("vessel", {}), "vessel")
+        data = {**data, "guidance": {**guidance, "speed_mps": vessel.load().service_speed_mps}}
     control = data.get("control")
     if isinstance(control, Mapping):
         bs = control.get("backstepping")
@@ -479,12 +495,12 @@ def load_config(path: str | Path | None, overrides: Mapping[str, Any] | None = N
 
 
 def resolve(cfg: DaemonConfig) -> DaemonConfig:
-    """Fill the derived values: the CSE1 force maxima when ``control.max_forces_n`` is empty, and
-    ``vessel_id`` in ``tracks.own_ids`` (the own Track is never an obstacle)."""
+    """Fill the derived values: the vessel profile's force maxima when ``control.max_forces_n`` is
+    empty, and ``vessel_id`` in ``tracks.own_ids`` (the own Track is never an obstacle)."""
     if not cfg.control.max_forces_n:
         from guidance_service.allocation import max_generalised_forces
 
-        forces = tuple(round(f, 6) for f in max_generalised_forces())
+        forces = tuple(round(f, 6) for f in max_generalised_forces(cfg.vessel.load().thrusters))
         cfg = replace(cfg, control=replace(cfg.control, max_forces_n=forces))
     if cfg.vessel_id not in cfg.tracks.own_ids:
         cfg = replace(cfg, tracks=replace(cfg.tracks, own_ids=(*cfg.tracks.own_ids, cfg.vessel_id)))

@@ -69,8 +69,10 @@ class LoopParams:
     def __post_init__(self) -> None:
         if self.setpoint_mode not in ("position", "thrust"):
             raise ValueError(f"setpoint_mode must be position or thrust, got {self.setpoint_mode!r}")
-        if len(self.max_forces_n) != 3 or not all(f > 0.0 and math.isfinite(f) for f in self.max_forces_n):
-            raise ValueError(f"max_forces_n must be three positive numbers, got {self.max_forces_n!r}")
+        if len(self.max_forces_n) != 3 or not all(f >= 0.0 and math.isfinite(f) for f in self.max_forces_n):
+            raise ValueError(f"max_forces_n must be three numbers >= 0, got {self.max_forces_n!r}")
+        if self.setpoint_mode == "thrust" and 0.0 in self.max_forces_n:
+            raise ValueError(f"thrust mode needs every axis actuated, got max_forces_n {self.max_forces_n!r}")
 
     @property
     def engaged_mode(self) -> int:
@@ -85,6 +87,7 @@ class LoopParams:
             guidance=cfg.guidance,
             workspace=cfg.workspace,
             controller=cfg.controller,
+            model=Cse1Model(cfg.vessel.load().model),
             setpoint_mode=cfg.control.setpoint_mode,
             max_forces_n=tuple(cfg.control.max_forces_n),  # type: ignore[arg-type]  # checked: three
             arrival_radius_m=cfg.control.arrival_radius_m,

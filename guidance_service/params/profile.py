@@ -141,7 +141,7 @@ def load_profile(name_or_path: str | Path = DEFAULT_PROFILE) -> VesselProfile:
     names = bundled_profiles()
     if ref not in names:
         raise ParamError(
-            "profile", f"unknown vessel profile {ref!r} (bundled: {', '.join(names)}; or a path to a .toml)"
+            "", f"unknown vessel profile {ref!r} (bundled: {', '.join(names)}; or a path to a .toml)"
         )
     return profile_from_mapping(bundled_profile_data(ref), f"{ref}.toml")
 

@@ -13,6 +13,12 @@ the COLREGs evaluation of :func:`guidance_service.evaluation.evaluate` (:func:`e
 own ship's course over ground from its recorded NED velocity, the obstacles as recorded targets,
 the mission from the scenario, judged at the basin scale for the scenario's own-ship speed).
 
+The vessel is the scenario's ``[vessel]`` profile (CSE1 without one). A fully actuated one runs
+the thrust-mode step of section 6.1; an underactuated one (the Otter) the position-mode step of
+:mod:`guidance_service.sim.position_loop` (moving setpoint, Rover-style steering), with the
+profile's turning ability as the yaw-rate limit of the speed assignment and the guidance's
+arrival-time estimate, and arrival within a quarter of its length.
+
 The loop is pure except for the injected ``clock`` used to time planner steps.
 """
 
@@ -26,6 +32,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from guidance_service.allocation.qp import QpAllocator
+from guidance_service.control.steering import SteeringParams
 from guidance_service.evaluation import (
     Evaluation,
     EvaluationParams,
@@ -37,10 +44,12 @@ from guidance_service.evaluation import (
 )
 from guidance_service.guidance import stepwise
 from guidance_service.guidance.stepwise import GuidanceParams, GuidanceState
-from guidance_service.models.cse1 import CSE1_MODEL, VesselState
+from guidance_service.models.cse1 import Cse1Model, VesselState
+from guidance_service.params.profile import VesselProfile
 from guidance_service.params.schema import from_mapping, to_mapping
 from guidance_service.planners import registry
 from guidance_service.sim.closed_loop import FollowParams, StepRecord, closed_loop_step
+from guidance_service.sim.position_loop import position_step
 from guidance_service.sim.scenario import Scenario
 from guidance_service.world import OwnShip
 
@@ -148,8 +157,16 @@ def run_scenario(
     gp = guidance_params_for(scenario, method, guidance)
     fp = follow if follow is not None else FollowParams()
     ctrl = replace(fp.control, speed_mps=scenario.own.speed_mps)
-    model = CSE1_MODEL
-    allocator = QpAllocator()
+    profile = scenario.vessel.load() if scenario.vessel is not None else VesselProfile()
+    underactuated = not profile.fully_actuated
+    if scenario.vessel is not None:  # the profile's turning ability limits the path speed
+        ctrl = replace(ctrl, max_yaw_rate_rps=profile.max_yaw_rate_rps)
+        gp = replace(gp, max_yaw_rate_rps=profile.max_yaw_rate_rps)
+    if underactuated:
+        fp = replace(fp, arrival_radius_m=max(fp.arrival_radius_m, 0.25 * profile.length_m))
+    steering = SteeringParams()
+    model = Cse1Model(profile.model)
+    allocator = QpAllocator(profile.thrusters)
     ws = scenario.workspace
     obstacles0 = scenario.obstacles_at(0.0)
     n_obs = len(obstacles0)
@@ -188,7 +205,13 @@ def run_scenario(
         if gstate.path is None:
             raise RuntimeError(f"{scenario.name}/{method}: the planner found no first waypoint")
         prev = state
-        state, sigma, rec = closed_loop_step(state, sigma, gstate.path, model, allocator, ctrl, dt, t)
+        if underactuated:
+            state, sigma, rec = position_step(
+                state, sigma, gstate.path, model, allocator, ctrl, steering, profile.max_speed_mps,
+                profile.max_yaw_rate_rps, dt, t,
+            )  # fmt: skip
+        else:
+            state, sigma, rec = closed_loop_step(state, sigma, gstate.path, model, allocator, ctrl, dt, t)
         travelled += math.hypot(state.north_m - prev.north_m, state.east_m - prev.east_m)
         if n_obs:
             pn = on0 + ovn * t

@@ -442,8 +442,10 @@ class DaemonConfig:
 
     @property
     def controller(self) -> ControllerParams:
-        """Controller parameters at the guidance path speed."""
-        return self.control.backstepping.controller(self.guidance.speed_mps)
+        """Controller parameters at the guidance path speed, the speed assignment's yaw-rate limit
+        the vessel profile's turning ability (``max_yaw_rate_rps``; CSE1: 0.25 rad/s as before)."""
+        p = self.control.backstepping.controller(self.guidance.speed_mps)
+        return replace(p, max_yaw_rate_rps=self.vessel.load().max_yaw_rate_rps)
 
 
 # --------------------------------------------------------------------------- loading
@@ -471,13 +473,15 @@ def _deep_copy(data: Mapping[str, Any]) -> dict[str, Any]:
 
 def config_from_mapping(data: Mapping[str, Any]) -> DaemonConfig:
     """Validate a parsed TOML mapping into a :class:`DaemonConfig`. Without ``guidance.speed_mps``
-    the path speed is the vessel profile's service speed (CSE1: 0.2 m/s, the thesis' U)."""
+    the path speed is the vessel profile's service speed (CSE1: 0.2 m/s, the thesis' U), without
+    ``guidance.max_yaw_rate_rps`` its turning ability (CSE1: 0.25 rad/s)."""
     if not isinstance(data, Mapping):
         raise ParamError("", "expected a table")
     guidance = data.get("guidance", {})
-    if isinstance(guidance, Mapping) and "speed_mps" not in guidance:
-        vessel = from_mapping(VesselConfig, data.get("vessel", {}), "vessel")
-        data = {**data, "guidance": {**guidance, "speed_mps": vessel.load().service_speed_mps}}
+    if isinstance(guidance, Mapping) and not {"speed_mps", "max_yaw_rate_rps"} <= set(guidance):
+        profile = from_mapping(VesselConfig, data.get("vessel", {}), "vessel").load()
+        defaults = {"speed_mps": profile.service_speed_mps, "max_yaw_rate_rps": profile.max_yaw_rate_rps}
+        data = {**data, "guidance": {**defaults, **guidance}}
     control = data.get("control")
     if isinstance(control, Mapping):
         bs = control.get("backstepping")

@@ -86,7 +86,9 @@ class ScenarioRun:
 def guidance_params_for(
     scenario: Scenario, method: str, base: GuidanceParams | None = None
 ) -> GuidanceParams:
-    """Guidance parameters for a scenario: defaults (or ``base``) with its ``[planner.*]`` overrides."""
+    """Guidance parameters for a scenario: defaults (or ``base``) with its ``[planner.*]`` overrides,
+    its path speed and, with a ``[vessel]`` table, the profile's turning ability as the yaw-rate
+    limit of the arrival-time estimate."""
     g = base if base is not None else GuidanceParams()
     planners = {}
     for key in registry.params_keys():  # [planner.<key>] over GuidanceParams.<key>
@@ -94,6 +96,8 @@ def guidance_params_for(
         over = scenario.planner.get(key, {})
         planners[key] = from_mapping(type(own), {**to_mapping(own), **over}, f"planner.{key}")
     g = replace(g, method=method, speed_mps=scenario.own.speed_mps, **planners)
+    if scenario.vessel is not None:
+        g = replace(g, max_yaw_rate_rps=scenario.vessel.load().max_yaw_rate_rps)
     g.validate()
     return g
 
@@ -161,7 +165,6 @@ def run_scenario(
     underactuated = not profile.fully_actuated
     if scenario.vessel is not None:  # the profile's turning ability limits the path speed
         ctrl = replace(ctrl, max_yaw_rate_rps=profile.max_yaw_rate_rps)
-        gp = replace(gp, max_yaw_rate_rps=profile.max_yaw_rate_rps)
     if underactuated:
         fp = replace(fp, arrival_radius_m=max(fp.arrival_radius_m, 0.25 * profile.length_m))
     steering = SteeringParams()

@@ -101,6 +101,8 @@ def daemon_config(
         "tracks": {"time_base": "simulation"},
         "logging": {"summary_file": str(summary_file), "progress_interval_s": 20.0},
     }
+    if scenario.vessel is not None:  # the scenario's vessel profile (sil-vessel reads it too)
+        data["vessel"] = {"profile": scenario.vessel.profile}
     return resolve(config_from_mapping(merge_overrides(data, dict(overrides or {}))))
 
 

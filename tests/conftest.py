@@ -82,6 +82,7 @@ TIERS: dict[str, str] = {
     "test_tiers": UNIT,
     "test_track_flood": UNIT,
     "test_track_table": UNIT,
+    "test_vessel_profiles": UNIT,
     "test_wire": UNIT,
     "test_ais_e2e": INTEGRATION,
     "test_ais_sources": INTEGRATION,

@@ -95,6 +95,7 @@ TIERS: dict[str, str] = {
     "test_follow": INTEGRATION,
     "test_fuzz_daemon": INTEGRATION,
     "test_hostile_mavlink": INTEGRATION,
+    "test_otter": INTEGRATION,
     "test_sil_fuzz": INTEGRATION,
     "test_sil_params": INTEGRATION,
     "test_telemetry_zenoh": INTEGRATION,

@@ -1,0 +1,61 @@
+"""The Otter sails: in-process scenario runs in position mode (the sim's Rover-style steering) and one
+lockstep SIL run (``sil-vessel`` with the otter profile driven by ``guidance-service`` over MAVLink).
+
+The scenarios (``scenarios/otter/``) are a 200 m straight leg and thesis scenario 3's crossing
+scaled to the Otter (lengths x 12.5, speeds x 5), in a fixed 250 m workspace.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+
+from guidance_service.sim.scenario import load_scenario
+from guidance_service.sim.scenario_run import run_scenario
+
+OTTER_DIR = Path(__file__).resolve().parents[1] / "scenarios" / "otter"
+RUNS = [("01_straight", "sf"), ("02_crossing", "nf"), ("02_crossing", "sf")]
+
+
+@pytest.mark.parametrize(("name", "method"), RUNS, ids=["-".join(r) for r in RUNS])
+def test_otter_scenario_reaches_the_target_in_position_mode(name, method):
+    scenario = load_scenario(OTTER_DIR / f"{name}.toml")
+    assert scenario.vessel_profile == "otter" and scenario.own.speed_mps == 1.0  # the service speed
+    run = run_scenario(scenario, method)
+    assert run.reached and not run.collision, (run.time_s, run.min_clearance_m)
+    tx, ty = scenario.own.target_m
+    last = run.records[-1].state
+    assert math.hypot(last.north_m - tx, last.east_m - ty) <= 0.5 + 0.05  # a quarter length (+ last step)
+    # underactuated: never a sway force, the speed near the service speed on the way
+    assert all(r.tau_commanded[1] == 0.0 and r.tau_achieved[1] == 0.0 for r in run.records)
+    speeds = [math.hypot(r.state.surge_mps, r.state.sway_mps) for r in run.records]
+    assert 0.9 <= max(speeds) <= 1.0 * 1.25
+    # the crossing makes the guidance leave the straight line, and it keeps clear of the keep-out disc
+    if scenario.obstacles:
+        assert run.min_clearance_m > 0.0 and run.travelled_m > 201.0
+
+
+@pytest.mark.sil
+@pytest.mark.timeout(180)
+def test_sil_vessel_with_the_otter_profile_driven_by_guidance_service(tmp_path):
+    from sil_vessel.harness.run import run_sil_scenario
+
+    res = run_sil_scenario(
+        OTTER_DIR / "01_straight.toml",
+        "sf",
+        "position",
+        speedup=math.inf,
+        out_dir=tmp_path,
+        daemon_overrides={"mission.settle_s": 0.3},
+        sil_config="[traffic]\nstagger = false\n",
+        lockstep=True,
+    )
+    assert res.daemon_status == 0, res.error
+    assert res.run is not None and res.run.reached and not res.run.collision, res.error
+    assert res.summary.get("arrived") is True
+    daemon_toml = next(tmp_path.glob("*.daemon.toml")).read_text(encoding="utf-8")
+    assert '[vessel]\nprofile = "otter"' in daemon_toml and "\nspeed_mps = 1.0\n" in daemon_toml
+    # the vessel sailed at the Otter's speed (CSE1 at 1 m/s would be far beyond its service speed)
+    assert max(s.state.surge_mps for s in res.samples) == pytest.approx(1.0, abs=0.15)

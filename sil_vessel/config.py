@@ -277,12 +277,15 @@ def _normalise_speedup(data: dict[str, Any]) -> None:
 
 
 def config_from_mapping(data: Mapping[str, Any]) -> SilConfig:
-    """Validate a parsed TOML mapping (``speedup`` may be ``"max"``)."""
+    """Validate a parsed TOML mapping (``speedup`` may be ``"max"``); the vessel profile is loaded
+    once to check it."""
     if not isinstance(data, Mapping):
         raise ParamError("", "expected a table")
     copy = {k: (dict(v) if isinstance(v, Mapping) else v) for k, v in data.items()}
     _normalise_speedup(copy)
-    return from_mapping(SilConfig, copy)
+    cfg = from_mapping(SilConfig, copy)
+    cfg.vessel.load()  # a missing or bad profile file: ParamError naming vessel.profile
+    return cfg
 
 
 def merge_overrides(data: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict[str, Any]:

@@ -172,7 +172,7 @@ def test_unknown_profile_names_the_key_and_the_bundled_ones():
     ):
         load_config(None, {"vessel.profile": "boat"})
     with pytest.raises(ParamError, match=r"vessel\.profile: .*nope\.toml: file not found"):
-        sil_config({"vessel": {"profile": "/nonexistent/nope.toml"}}).vessel.load()
+        sil_config({"vessel": {"profile": "/nonexistent/nope.toml"}})
 
 
 # ----------------------------------------------------------------- guidance-service

@@ -508,7 +508,7 @@ class SilCore:
         if name == "AUTOPILOT_VERSION":
             return [tm.autopilot_version(self.ap_params.system_id)]
         if name == "VFR_HUD":
-            throttle = round(100 * abs(self.tau[0]) / self.tau_max[0])
+            throttle = min(100, round(100 * abs(self.tau[0]) / self.tau_max[0]))
             return [tm.vfr_hud(s, throttle)]
         if name == "HOME_POSITION":
             return [tm.home_position(self.time_usec, self.home, self.home_ned)]

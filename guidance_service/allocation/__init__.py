@@ -1,4 +1,5 @@
-"""Thrust allocation for CSE1 (thesis section 6.2): rectangular B, pseudo-inverse and QP."""
+"""Thrust allocation (thesis section 6.2) for a thruster layout (CSE1, the Otter): rectangular B,
+pseudo-inverse and QP."""
 
 from guidance_service.allocation.configuration import (
     TUNNEL_ANGLE_RAD,

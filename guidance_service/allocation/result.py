@@ -17,8 +17,9 @@ class AllocationResult:
     * ``forces_n``: the rectangular forces ``f`` of section 6.2.1 (5 for CSE1: f1x, f1y, f2x,
       f2y, f3).
     * ``angles_rad``: per thruster; VSP ``atan2(f_y, f_x)`` (0 to the bow, clockwise
-      positive), tunnel fixed at ``pi/2`` (Table 6.1, sign carried by ``u``).
-    * ``u``: per thruster normalised command; VSP in [0, 1], tunnel in [-1, 1].
+      positive), tunnel fixed at ``pi/2`` (Table 6.1, sign carried by ``u``), fixed propeller 0.
+    * ``u``: per thruster normalised command; VSP in [0, 1], tunnel in [-1, 1], fixed
+      propeller in ``[-F_rev / F_max, 1]``.
     * ``saturated``: the commanded tau could not be produced within the thruster limits.
     * ``solver``: which method produced the forces (``"pinv"``, ``"qp:daqp"``,
       ``"qp:daqp+slack"``, ``"pinv-fallback"``).

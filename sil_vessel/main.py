@@ -450,7 +450,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 f"{PROG}: ready: sysid {m.system_id}, mavlink {links}; speedup {cfg.sim.speedup}; "
                 f"plant {cfg.sim.plant_rate_hz} Hz; lockstep {'on' if lockstep else 'off'}; "
                 f"signing {'on' if key else 'off'}; "
-                f"scenario {scenario.name if scenario else 'none'}; "
+                f"scenario {scenario.name if scenario else 'none'}; vessel {core.profile.name}; "
                 f"zenoh {'on' if session is not None else 'off'}",
                 file=sys.stderr,
                 flush=True,

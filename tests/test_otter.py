@@ -40,16 +40,24 @@ def test_otter_scenario_reaches_the_target_in_position_mode(name, method):
 @pytest.mark.sil
 @pytest.mark.timeout(180)
 def test_sil_vessel_with_the_otter_profile_driven_by_guidance_service(tmp_path):
+    """The profile comes from each program's own config (``sil-vessel --config`` with ``[vessel]``,
+    the daemon's ``vessel.profile``), not from the scenario: the scenario is 01_straight without its
+    ``[vessel]`` table (and with the Otter's speed written out)."""
     from sil_vessel.harness.run import run_sil_scenario
 
+    text = (OTTER_DIR / "01_straight.toml").read_text(encoding="utf-8")
+    text = text.replace('[vessel]\nprofile = "otter"\n', "").replace("[own]\n", "[own]\nspeed_mps = 1.0\n")
+    scenario_file = tmp_path / "straight_no_vessel.toml"
+    scenario_file.write_text(text, encoding="utf-8")
+    assert load_scenario(scenario_file).vessel is None
     res = run_sil_scenario(
-        OTTER_DIR / "01_straight.toml",
+        scenario_file,
         "sf",
         "position",
         speedup=math.inf,
         out_dir=tmp_path,
-        daemon_overrides={"mission.settle_s": 0.3},
-        sil_config="[traffic]\nstagger = false\n",
+        daemon_overrides={"mission.settle_s": 0.3, "vessel.profile": "otter"},
+        sil_config='[vessel]\nprofile = "otter"\n[traffic]\nstagger = false\n',
         lockstep=True,
     )
     assert res.daemon_status == 0, res.error
@@ -57,5 +65,7 @@ def test_sil_vessel_with_the_otter_profile_driven_by_guidance_service(tmp_path):
     assert res.summary.get("arrived") is True
     daemon_toml = next(tmp_path.glob("*.daemon.toml")).read_text(encoding="utf-8")
     assert '[vessel]\nprofile = "otter"' in daemon_toml and "\nspeed_mps = 1.0\n" in daemon_toml
-    # the vessel sailed at the Otter's speed (CSE1 at 1 m/s would be far beyond its service speed)
+    # the vessel sailed was the Otter, at its service speed
+    sil_log = next(tmp_path.glob("*.sil.log")).read_text(encoding="utf-8")
+    assert "vessel otter;" in sil_log, sil_log[-2000:]
     assert max(s.state.surge_mps for s in res.samples) == pytest.approx(1.0, abs=0.15)

@@ -298,3 +298,37 @@ def test_sil_core_steers_the_otter_to_a_guided_target():
     s = c.state
     assert math.hypot(s.north_m - 30.0, s.east_m + 20.0) < 0.3
     assert all(-F_REV - 1e-9 <= f <= F_FWD + 1e-9 for f in c.allocation.forces_n)
+
+
+def test_sil_core_holds_the_otter_on_its_hold_point():
+    from tests.test_sil_autopilot import arm, feed, set_mode
+
+    c = SilCore(sil_config({"vessel": {"profile": "otter"}, "sim": {"start_heading_deg": 90.0}}))
+    c.state = VesselState(0.0, 0.0, 0.5 * math.pi, 0.8, 0.0, 0.0)  # moving east at 0.8 m/s
+    feed(c, [(0.0, arm()), (0.0, set_mode(4))], tail_s=60.0)  # HOLD where it is now
+    hold = c.ap.hold
+    assert hold is not None and c.ap.mode == 4
+    s = c.state
+    assert math.hypot(s.north_m - hold.north_m, s.east_m - hold.east_m) < 0.3
+    assert math.hypot(s.surge_mps, s.sway_mps) < 0.05
+
+
+def test_position_leash_reference_values():
+    from guidance_service.sim.position_loop import leash
+
+    assert [leash(e, 1.0) for e in (0.0, 1.0, 1.5, 2.0, 5.0)] == [1.0, 1.0, 0.5, 0.0, 0.0]
+
+
+@pytest.mark.parametrize(
+    ("vessel", "key"),
+    [({"profile": "boat"}, "vessel.profile"), ({"profile": "otter", "bogus": 1}, "vessel.bogus")],
+)
+def test_scenario_vessel_table_errors_name_the_key(vessel, key):
+    with pytest.raises(ParamError) as err:
+        scenario_from_mapping({"vessel": vessel})
+    assert str(err.value).startswith(key), str(err.value)
+
+
+def test_thrust_mode_with_an_unactuated_axis_is_refused():
+    with pytest.raises(ParamError, match=r"control\.max_forces_n: thrust mode needs every axis actuated"):
+        load_config(None, {"control.setpoint_mode": "thrust", "control.max_forces_n": [2.0, 0.0, 1.7]})

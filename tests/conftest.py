@@ -104,6 +104,7 @@ TIERS: dict[str, str] = {
     "test_scenario_suite": SIL,
     "test_sil_e2e": SIL,
     "test_sil_gcs_clients": SIL,
+    "test_sil_gcs_ais": SIL,
     "test_sil_mavlink": SIL,
     "test_sim_run_cli": SIL,
     "test_wheel": SIL,

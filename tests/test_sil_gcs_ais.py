@@ -89,7 +89,8 @@ def test_mavsdk_receives_the_daemons_ais_targets_through_the_sil(tmp_path):
     from mavsdk.plugins.mavlink_direct import MavlinkDirect
 
     def watch(port: int) -> dict[str, Any]:
-        sdk = mavsdk.Mavsdk(mavsdk.Configuration.create_with_component_type(mavsdk.ComponentType.GROUND_STATION))
+        gcs = mavsdk.Configuration.create_with_component_type(mavsdk.ComponentType.GROUND_STATION)
+        sdk = mavsdk.Mavsdk(gcs)
         got: list[tuple[int, dict[str, Any]]] = []
         lock = threading.Lock()
 

@@ -70,6 +70,7 @@ TIERS: dict[str, str] = {
     "test_planner_registry": UNIT,
     "test_random_set": UNIT,
     "test_readme": UNIT,
+    "test_replay_calls": UNIT,
     "test_scenario": UNIT,
     "test_sf_kernels": UNIT,
     "test_sil_autopilot": UNIT,

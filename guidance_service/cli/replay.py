@@ -1,10 +1,10 @@
 """``guidance-sim replay FILE.mcap``: a daemon's recording fed back into the planners offline
 (:mod:`guidance_service.recording.replay`).
 
-Prints one line per decision that differs and a summary line ``replay: N decisions, M reproduced
-(max deviation D m)``; ``--json PATH`` writes the result as JSON. Exit status 0 when every
-decision is reproduced, 1 when one is not (or the recording has none), 2 for a file that is not a
-``guidance-service`` recording.
+Prints one line per decision (planner call) that differs and a summary line ``replay: N
+decisions (W waypoints, K none), M reproduced (max deviation D m)``; ``--json PATH`` writes the
+result as JSON. Exit status 0 when every decision is reproduced, 1 when one is not (or the
+recording has none), 2 for a file that is not a ``guidance-service`` recording.
 """
 
 from __future__ import annotations
@@ -34,9 +34,10 @@ def cmd_replay(args: argparse.Namespace) -> int:
     for d in res.decisions:
         if d.deviation_m > res.tolerance_m:
             print(f"decision {d.index} at t={d.t_s:.3f}: recorded {d.recorded}, replayed {d.replayed}")
+    added = sum(d.recorded is not None for d in res.decisions)
     print(
-        f"replay: {len(res.decisions)} decisions, {res.reproduced} reproduced "
-        f"(max deviation {res.max_deviation_m:.3g} m); {res.tracks_accepted} tracks accepted"
+        f"replay: {len(res.decisions)} decisions ({added} waypoints, {len(res.decisions) - added} none), "
+        f"{res.reproduced} reproduced (max deviation {res.max_deviation_m:.3g} m)"
     )
     if args.json:
         with open(args.json, "w", encoding="utf-8") as f:

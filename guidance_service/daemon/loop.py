@@ -53,6 +53,7 @@ from guidance_service.daemon.phases import TRANSITIONS, Cause, Phase, Transition
 from guidance_service.encounters.assessment import assess
 from guidance_service.encounters.types import Encounter
 from guidance_service.guidance import stepwise
+from guidance_service.guidance.calls import PlannerCall
 from guidance_service.guidance.stepwise import GuidanceState
 from guidance_service.paths.path import Path
 from guidance_service.world import Obstacle, OwnShip
@@ -450,13 +451,14 @@ def _prepare_and_plan(st: LoopState, inp: StepInputs, *, following: bool) -> tup
     g = st.tracking.guidance
     assert g is not None
     more: tuple[Event, ...] = ()
+    calls: tuple[PlannerCall, ...] = ()
     if stepwise.needs_plan(g, st.tracking.sigma):
         if now - st.replanning.plan_retry_t >= p.replan.check_interval_s:
-            st, more = _plan(st, p, now, pose, inp.obstacles_at, inp.timer)
+            st, more, calls = _plan(st, p, now, pose, inp.obstacles_at, inp.timer)
     elif following and now - st.replanning.check_t >= p.replan.check_interval_s:
-        st, more = _maybe_replan(st, p, now, pose, inp.obstacles_at, inp.timer)
+        st, more, calls = _maybe_replan(st, p, now, pose, inp.obstacles_at, inp.timer)
     events = (*events, *more)
-    return st, (StepOutput(events=events) if events else NOTHING)
+    return st, (StepOutput(events=events, planner_calls=calls) if events or calls else NOTHING)
 
 
 def _progress(
@@ -645,8 +647,9 @@ def _plan(
     obstacles_at: ObstaclesAt,
     timer: Callable[[], float],
     replan_reason: str | None = None,
-) -> tuple[LoopState, tuple[Event, ...]]:
-    """One planner call (a regular plan, or a replan of the future leg when ``replan_reason``)."""
+) -> tuple[LoopState, tuple[Event, ...], tuple[PlannerCall, ...]]:
+    """One planner call (a regular plan, or a replan of the future leg when ``replan_reason``),
+    its events and its :class:`PlannerCall` record."""
     g = st.tracking.guidance
     m = st.progress.mission
     assert g is not None and m is not None
@@ -659,6 +662,8 @@ def _plan(
     t0 = timer()
     g2 = stepwise.plan_next(g, p.guidance, p.workspace, now_s, own, st.tracking.sigma, obs)
     us = (timer() - t0) * 1e6
+    added = g2.waypoints[-1] if len(g2.waypoints) > len(g.waypoints) else None
+    call = (PlannerCall(now_s, st.tracking.sigma, own, obs, g.waypoints, g.target, replan_reason, added),)
     stats = replace(st.stats, planner=st.stats.planner.add(us))
     encs = assess(own, obs, p.guidance.encounter, rp.check_encounters)
     rp = replace(
@@ -672,10 +677,11 @@ def _plan(
     )
     if len(g2.waypoints) == len(g.waypoints):  # no progress: try again later
         if replan_reason is not None:  # keep the leg we had
-            return replace(st, stats=stats, replanning=replace(rp, replan_t=now_s, plan_retry_t=now_s)), ()
+            kept = replace(rp, replan_t=now_s, plan_retry_t=now_s)
+            return replace(st, stats=stats, replanning=kept), (), call
         none = ev("plan_none", t=round(now_s, 3), step_us=round(us, 1), obstacles=len(obs))
         st = replace(st, stats=stats, replanning=replace(rp, plan_retry_t=now_s))
-        return _tracking(st, guidance=g2), (none,)
+        return _tracking(st, guidance=g2), (none,), call
     passes = pr.passes
     aim = pr.aim_index
     if g2.final_planned and aim < len(m.targets) - 1:
@@ -687,8 +693,8 @@ def _plan(
     if replan_reason is not None:
         event = _plan_event("replan", g2, us, len(obs), reason=replan_reason)
         stats = replace(stats, replans=stats.replans + 1)
-        return replace(st, stats=stats, replanning=replace(rp, replan_t=now_s)), (event,)
-    return replace(st, stats=stats, replanning=rp), (_plan_event("plan", g2, us, len(obs)),)
+        return replace(st, stats=stats, replanning=replace(rp, replan_t=now_s)), (event,), call
+    return replace(st, stats=stats, replanning=rp), (_plan_event("plan", g2, us, len(obs)),), call
 
 
 def _can_replan(st: LoopState) -> bool:
@@ -705,7 +711,7 @@ def _maybe_replan(
     pose: Pose,
     obstacles_at: ObstaclesAt,
     timer: Callable[[], float],
-) -> tuple[LoopState, tuple[Event, ...]]:
+) -> tuple[LoopState, tuple[Event, ...], tuple[PlannerCall, ...]]:
     """The encounter check: replan the future leg when the picture changed (``docs/daemon.md``)."""
     obs = tuple(obstacles_at(now_s))
     own = pose.own_ship()
@@ -721,7 +727,7 @@ def _maybe_replan(
         or now_s - rp.replan_t < p.replan.min_interval_s
         or not _can_replan(st)
     ):
-        return st, ()
+        return st, (), ()
     return _plan(st, p, now_s, pose, lambda _t: obs, timer, replan_reason=reason)
 
 

@@ -18,6 +18,7 @@ from guidance_service.autopilot.records import MissionPlan, PositionSetpoint, Ta
 from guidance_service.control.params import ControllerParams
 from guidance_service.daemon.phases import Phase, Transition
 from guidance_service.encounters.types import Encounter
+from guidance_service.guidance.calls import PlannerCall
 from guidance_service.guidance.stepwise import GuidanceParams, GuidanceState
 from guidance_service.models.cse1 import CSE1_MODEL, Cse1Model
 from guidance_service.paths.path import Path
@@ -139,6 +140,8 @@ class StepOutput:
     events: tuple[Event, ...] = ()
     transitions: tuple[Transition, ...] = ()
     """The phase changes of this step, in order."""
+    planner_calls: tuple[PlannerCall, ...] = ()
+    """The planner calls of this step (at most one), for the recording."""
 
     def then(self, later: StepOutput) -> StepOutput:
         """This output followed by ``later`` in the same step: lists concatenated, the later
@@ -156,6 +159,7 @@ class StepOutput:
             progress_index=later.progress_index if later.progress_index is not None else self.progress_index,
             events=(*self.events, *later.events),
             transitions=(*self.transitions, *later.transitions),
+            planner_calls=(*self.planner_calls, *later.planner_calls),
         )
 
 

@@ -661,6 +661,9 @@ class Daemon:
                     link.report_reached(seq, seqs[i + 1] if i + 1 < len(seqs) else None)
             if out.progress_index is not None:
                 self._save(out.progress_index, len(m.targets), m.source)
+        if self.recorder is not None:
+            for call in out.planner_calls:
+                self.recorder.record_planner_call(call)
         self._log_events(out.events)
 
     # ---- telemetry --------------------------------------------------------------------

@@ -6,7 +6,8 @@
 ns). Samples on other keys, or that do not parse as their message, are counted (``skipped``),
 not written. :class:`ZenohRecorder` subscribes a session to key expressions and records every
 sample, the session's own puts included (Zenoh delivers them to the session's subscribers,
-except puts restricted to remote destinations such as the daemon's own Track).
+except puts restricted to remote destinations such as the daemon's own Track), and the daemon's
+planner calls on a ``json`` channel (:meth:`McapRecorder.write_json`).
 Thread-safe: Zenoh calls back from its own threads.
 """
 
@@ -104,6 +105,48 @@ class McapRecorder:
             self.written += 1
         return True
 
+    def write_json(
+        self,
+        topic: str,
+        schema_name: str,
+        json_schema: dict[str, Any],
+        data: bytes,
+        log_time_ns: int | None = None,
+    ) -> bool:
+        """Record one JSON message on a ``json`` channel of ``topic`` (its JSON Schema registered once
+        under ``schema_name``); False (counted in ``skipped``) when closed."""
+        t = time.time_ns() if log_time_ns is None else log_time_ns
+        with self._lock:
+            if self.closed:
+                self.skipped += 1
+                return False
+            channel = self._channels.get(topic)
+            if channel is None:
+                channel = self._register_json(topic, schema_name, json_schema)
+            seq = self._seq.get(channel, 0)
+            self._seq[channel] = seq + 1
+            self._writer.add_message(channel, log_time=t, data=data, publish_time=t, sequence=seq)
+            self.written += 1
+        return True
+
+    def _register_json(self, topic: str, schema_name: str, json_schema: dict[str, Any]) -> int:
+        import json
+
+        from mcap.well_known import MessageEncoding, SchemaEncoding
+
+        schema = self._schemas.get(schema_name)
+        if schema is None:
+            data = json.dumps(json_schema).encode()
+            schema = self._writer.register_schema(
+                name=schema_name, encoding=SchemaEncoding.JSONSchema, data=data
+            )
+            self._schemas[schema_name] = schema
+        channel = self._writer.register_channel(
+            topic=topic, message_encoding=MessageEncoding.JSON, schema_id=schema
+        )
+        self._channels[topic] = channel
+        return channel
+
     def _register(self, key: str, cls: type[Message]) -> int:
         from mcap.well_known import MessageEncoding, SchemaEncoding
         from mcap_protobuf.schema import build_file_descriptor_set
@@ -135,9 +178,29 @@ class McapRecorder:
 class ZenohRecorder:
     """Subscribes ``session`` to ``selectors`` and writes every sample to ``recorder``."""
 
-    def __init__(self, session: Any, recorder: McapRecorder, selectors: Sequence[str]) -> None:
+    def __init__(
+        self, session: Any, recorder: McapRecorder, selectors: Sequence[str], planner_calls_topic: str = ""
+    ) -> None:
         self.recorder = recorder
+        self.planner_calls_topic = planner_calls_topic
         self._subs = [session.declare_subscriber(sel, self._on_sample) for sel in selectors]
+
+    def record_planner_call(self, call: Any) -> bool:
+        """Record one :class:`~guidance_service.guidance.calls.PlannerCall` on
+        :attr:`planner_calls_topic` (:mod:`guidance_service.recording.planner_calls`); False
+        (counted in ``skipped``) when there is no such topic or the call does not encode."""
+        from guidance_service.recording import planner_calls
+
+        if not self.planner_calls_topic:
+            self.recorder.skipped += 1
+            return False
+        try:
+            data = planner_calls.to_json(call)
+        except ValueError:
+            self.recorder.skipped += 1
+            return False
+        topic = self.planner_calls_topic
+        return self.recorder.write_json(topic, planner_calls.SCHEMA_NAME, planner_calls.JSON_SCHEMA, data)
 
     def _on_sample(self, sample: Any) -> None:
         try:
@@ -157,7 +220,8 @@ class ZenohRecorder:
 def record_daemon(session: Any, cfg: Any, config_json: str, version: str) -> ZenohRecorder:
     """The daemon's recording (``logging.mcap_file``): its tracks in and its telemetry out, with the
     effective configuration as the metadata record ``config`` (``{"json": ...}``, what
-    :mod:`guidance_service.recording.replay` reads back)."""
+    :mod:`guidance_service.recording.replay` reads back), and every planner call
+    (:meth:`ZenohRecorder.record_planner_call`) on ``<vessels prefix>/<vessel_id>/planner_calls``."""
     from guidance_service.bus.keys import tracks_selector, vessel_selector
 
     rec = McapRecorder(
@@ -173,4 +237,6 @@ def record_daemon(session: Any, cfg: Any, config_json: str, version: str) -> Zen
         tracks_selector(cfg.tracks.key_prefix),
         vessel_selector(cfg.vessel_id, cfg.telemetry.key_prefix),
     ]
-    return ZenohRecorder(session, rec, selectors)
+    from guidance_service.recording.planner_calls import TOPIC
+
+    return ZenohRecorder(session, rec, selectors, f"{cfg.telemetry.key_prefix}/{cfg.vessel_id}/{TOPIC}")

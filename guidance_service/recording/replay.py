@@ -1,29 +1,27 @@
 """Replay a daemon's MCAP recording into the planners offline and compare their decisions.
 
-A decision is one waypoint the daemon added (``Plan`` messages, in log-time order). For each, the
-replay calls the same planner step the daemon called, :func:`guidance_service.guidance.stepwise.
-plan_next`, with:
+A decision is one planner call of the daemon loop, recorded with every input it took and its
+outcome (:mod:`guidance_service.recording.planner_calls`): the calls that added a waypoint (a
+``Plan``), and those that added none (``plan_none``, retried later; a replan that keeps its leg),
+which still update the planners' memory (``GuidanceState.encounters``, ``duties``). The replay
+calls :func:`guidance_service.guidance.stepwise.plan_next` for every recorded call, in order, with
+the configuration the daemon ran with (the recording's ``config`` metadata), the recorded time,
+path variable, own ship and obstacles, and a guidance state carried from call to call as the loop
+carries it:
 
-* the configuration the daemon ran with (the recording's ``config`` metadata);
-* the guidance state rebuilt from the decisions before (a recorded replan, seen as a changed
-  waypoint, keeps the waypoints and segments before it, as the daemon's replan drops its future
-  leg; a leg towards a new mission target takes the target the ``Plan`` reports);
-* ``t_s`` = the ``Plan`` timestamp (the daemon stamps its telemetry with the step's time);
-* the obstacles of a :class:`~guidance_service.tracks.table.TrackTable` fed with the recorded
-  ``Track`` messages logged before the ``Plan``, predicted to ``t_s`` through the configured origin;
-* ``sigma``: for a regular decision the ``Plan``'s segment index (the daemon plans as the vessel
-  enters the last planned segment, within one control period of it; the planners look ahead
-  from the end of the path); for a replan, which happens anywhere in a segment, the latest
-  ``VesselState``'s ``segment_index + path_parameter`` advanced at its rate to ``t_s`` and kept
-  within the Plan's segment (as good as the state rate: at a high SIL speedup the wall-clock
-  telemetry rate leaves seconds of simulated time between states);
-* the own ship of the latest ``VesselState`` (used by the first leg only: its heading).
+* the state the call was given is rebuilt from the one carried: a replan's input has fewer
+  waypoints (the loop dropped the future leg: the carried state keeps that many), a new target
+  replaces the target (the loop moved on to the next mission target), a state whose waypoints
+  are not those of the carried one (a new leg: the mission or the restart rule) starts afresh;
+* after the call the loop keeps the planner's new state, except for a replan that added no
+  waypoint: the loop then keeps the leg (and the memory) it had before the replan.
 
-A decision is reproduced when the replayed waypoint is within ``tolerance_m`` of the recorded
-one; after a difference the recorded waypoint is adopted (the segment rebuilt with
-:func:`guidance_service.paths.path.plan_segment`), so one difference does not hide the later
-decisions. :func:`replay_messages` is pure (messages in, :class:`ReplayResult` out);
-:func:`read_recording` reads the file.
+A decision is reproduced when its outcome is the recorded one: no waypoint for none, else a
+waypoint within ``tolerance_m``. After a difference the recorded outcome is adopted (its segment
+rebuilt with :func:`guidance_service.paths.path.plan_segment`), so one difference does not hide
+the later decisions. The recorded Tracks and telemetry are counted, not used: the obstacles the
+planner saw are in the calls. :func:`replay_messages` is pure (messages in,
+:class:`ReplayResult` out); :func:`read_recording` reads the file.
 """
 
 from __future__ import annotations
@@ -34,8 +32,9 @@ from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-from guidance_service.wire import telemetry_pb2 as pb
-from guidance_service.wire.track_pb2 import Track
+from guidance_service.guidance.calls import PlannerCall
+
+Point = tuple[float, float]
 
 
 @dataclass(frozen=True, slots=True)
@@ -44,23 +43,27 @@ class Decision:
 
     index: int
     t_s: float
-    recorded: tuple[float, float]
-    replayed: tuple[float, float] | None
+    recorded: Point | None
+    """The waypoint the call added; None when it added none."""
+    replayed: Point | None
     replan: bool
 
     @property
     def deviation_m(self) -> float:
-        return math.inf if self.replayed is None else math.dist(self.recorded, self.replayed)
+        """0 when neither added a waypoint, inf when only one did, else their distance."""
+        if self.recorded is None or self.replayed is None:
+            return 0.0 if self.recorded is self.replayed else math.inf
+        return math.dist(self.recorded, self.replayed)
 
 
 @dataclass(slots=True)
 class ReplayResult:
-    """The decisions, the messages read and the tracks the table accepted."""
+    """The decisions and the messages read (by type)."""
 
     decisions: list[Decision] = field(default_factory=list)
     messages: dict[str, int] = field(default_factory=dict)
-    tracks_accepted: int = 0
-    tracks_rejected: dict[str, int] = field(default_factory=dict)
+    fresh_starts: int = 0
+    """Calls whose guidance state started afresh (a new leg), not carried from the call before."""
     tolerance_m: float = 1e-6
 
     @property
@@ -76,19 +79,16 @@ class ReplayResult:
             "decisions": len(self.decisions),
             "reproduced": self.reproduced,
             "max_deviation_m": self.max_deviation_m,
+            "waypoints_added": sum(d.recorded is not None for d in self.decisions),
+            "replans": sum(d.replan for d in self.decisions),
+            "fresh_starts": self.fresh_starts,
             "messages": self.messages,
-            "tracks_accepted": self.tracks_accepted,
-            "tracks_rejected": self.tracks_rejected,
             "differences": [
                 {"index": d.index, "t_s": d.t_s, "recorded": d.recorded, "replayed": d.replayed}
                 for d in self.decisions
                 if d.deviation_m > self.tolerance_m
             ],
         }
-
-
-def _pt(p: Any) -> tuple[float, float]:
-    return (float(p.north_m), float(p.east_m))
 
 
 def _adopt(g: Any, nxt: tuple[float, float], params: Any) -> Any:
@@ -110,26 +110,41 @@ def _keep(g: Any, k: int) -> Any:
     return replace(g, waypoints=g.waypoints[:k], path=path, final_planned=False)
 
 
-def _params(config_json: str) -> tuple[Any, Any, Any, Any]:
-    """Guidance, workspace, track-table parameters and origin of the daemon's effective configuration
-    (``to_mapping`` of its ``DaemonConfig``, the recording's ``config`` metadata)."""
-    from guidance_service.geodesy import GeodeticOrigin
+def _params(config_json: str) -> tuple[Any, Any]:
+    """Guidance and workspace parameters of the daemon's effective configuration (``to_mapping``
+    of its ``DaemonConfig``, the recording's ``config`` metadata)."""
     from guidance_service.guidance.stepwise import GuidanceParams
     from guidance_service.params.schema import from_mapping
-    from guidance_service.tracks.params import TrackTableParams
     from guidance_service.world import Workspace
 
     d = json.loads(config_json)
-    o = d.get("origin", {})
-    origin = GeodeticOrigin(
-        o.get("latitude_deg", 63.44), o.get("longitude_deg", 10.40), o.get("altitude_m", 0.0)
-    )
     return (
         from_mapping(GuidanceParams, d.get("guidance", {}), "guidance"),
         from_mapping(Workspace, d.get("workspace", {}), "workspace"),
-        from_mapping(TrackTableParams, d.get("tracks", {}), "tracks"),
-        origin,
     )
+
+
+def _same(a: tuple[Point, ...], b: tuple[Point, ...], tol: float) -> bool:
+    return len(a) == len(b) and all(math.dist(p, q) <= tol for p, q in zip(a, b, strict=True))
+
+
+def _given(g: Any, call: PlannerCall, params: Any, tol: float) -> tuple[Any, bool]:
+    """The guidance state ``call`` was given, rebuilt from the carried ``g`` (module docstring),
+    and whether ``g``'s memory carried over (False: a fresh start)."""
+    from guidance_service.guidance import stepwise
+
+    wps = call.waypoints
+    n = len(wps)
+    carried = g is not None and len(g.waypoints) >= n and _same(tuple(g.waypoints[:n]), wps, tol)
+    if carried:
+        g = _keep(g, n) if len(g.waypoints) > n else g
+    else:  # a new leg: its waypoints so far, no memory
+        g = stepwise.start(wps[0], call.target)
+        for w in wps[1:]:
+            g = _adopt(g, w, params)
+    if g.target != call.target:
+        g = replace(g, target=call.target, final_planned=False)
+    return g, carried
 
 
 def replay_messages(
@@ -137,67 +152,26 @@ def replay_messages(
 ) -> ReplayResult:
     """Replay ``(topic, decoded message)`` pairs in log-time order (module docstring)."""
     from guidance_service.guidance import stepwise
-    from guidance_service.tracks.table import TrackTable
-    from guidance_service.wire.reports import read_track
-    from guidance_service.world import OwnShip
 
-    gp, ws, tp, origin = _params(config_json)
-    table = TrackTable(tp)
+    gp, ws = _params(config_json)
     res = ReplayResult(tolerance_m=tolerance_m)
     g: Any = None
-    own: Any = None
-    state_sigma: tuple[float, float, float] | None = None  # (t, sigma, rate)
-    latest_t = -math.inf
-    for topic, msg in messages:
+    for _topic, msg in messages:
         kind = type(msg).__name__
         res.messages[kind] = res.messages.get(kind, 0) + 1
-        if isinstance(msg, Track):
-            table.ingest(read_track(msg), max(latest_t, msg.timestamp_s), key=topic)
+        if not isinstance(msg, PlannerCall):
             continue
-        if isinstance(msg, pb.VesselState):
-            latest_t = max(latest_t, msg.timestamp_s)
-            h = math.radians(msg.heading_deg)
-            own = OwnShip(msg.north_m, msg.east_m, h, 0.0, 0.0)
-            state_sigma = (
-                msg.timestamp_s,
-                msg.segment_index + msg.path_parameter,
-                msg.path_parameter_rate_per_s,
-            )
-            continue
-        if not isinstance(msg, pb.Plan) or not msg.waypoints:
-            continue
-        latest_t = max(latest_t, msg.timestamp_s)
-        wps = [_pt(w) for w in msg.waypoints]
-        target = _pt(msg.target)
-        if g is None:
-            g = stepwise.start(wps[0], target)
-        if list(g.waypoints) == wps:
-            continue
-        n_common = 0
-        for a, b in zip(g.waypoints, wps, strict=False):
-            if math.dist(a, b) > tolerance_m:
-                break
-            n_common += 1
-        replan = len(g.waypoints) > max(n_common, 1)
-        if replan:
-            g = _keep(g, max(n_common, 1))
-        t = msg.timestamp_s
-        table.expire(t)
-        obstacles = table.obstacles_at(t, origin)
-        own_now = own if own is not None else OwnShip(wps[0][0], wps[0][1], 0.0, 0.0, 0.0)
-        for j in range(len(g.waypoints), len(wps)):
-            if math.dist(g.target, target) > 1e-9:
-                g = replace(g, target=target, final_planned=False)
-            sigma = float(msg.segment_index) if g.path is not None else 0.0
-            if replan and state_sigma is not None:
-                ts, s0, rate = state_sigma
-                sigma = min(max(s0 + rate * max(0.0, t - ts), sigma), sigma + 1.0 - 1e-9)
-            g2 = stepwise.plan_next(g, gp, ws, t, own_now, sigma, obstacles)
-            got = g2.waypoints[-1] if len(g2.waypoints) > len(g.waypoints) else None
-            res.decisions.append(Decision(j, t, wps[j], got, replan))
-            g = g2 if got is not None and math.dist(got, wps[j]) <= tolerance_m else _adopt(g, wps[j], gp)
-    res.tracks_accepted = table.accepted
-    res.tracks_rejected = {k: v for k, v in table.counts.as_dict().items() if v}
+        before = g
+        g_in, carried = _given(g, msg, gp, tolerance_m)
+        res.fresh_starts += not carried
+        g2 = stepwise.plan_next(g_in, gp, ws, msg.t_s, msg.own, msg.sigma, msg.obstacles)
+        got = g2.waypoints[-1] if len(g2.waypoints) > len(g_in.waypoints) else None
+        d = Decision(len(res.decisions), msg.t_s, msg.next_waypoint, got, msg.replan is not None)
+        res.decisions.append(d)
+        if d.deviation_m > tolerance_m:  # adopt the recorded outcome
+            g2 = g_in if msg.next_waypoint is None else _adopt(g_in, msg.next_waypoint, gp)
+        kept = msg.replan is not None and msg.next_waypoint is None  # the loop keeps the leg it had
+        g = (before if carried else g_in) if kept else g2
     return res
 
 
@@ -206,6 +180,7 @@ def read_recording(path: str) -> tuple[str, Iterator[tuple[str, Any]]]:
     log-time order. ``ValueError`` if the file has no ``config`` metadata (not a daemon recording)."""
     from mcap.reader import make_reader
 
+    from guidance_service.recording import planner_calls
     from guidance_service.recording.mcap_writer import message_class_for_key
 
     try:
@@ -223,7 +198,10 @@ def read_recording(path: str) -> tuple[str, Iterator[tuple[str, Any]]]:
 
     def messages() -> Iterator[tuple[str, Any]]:
         with open(path, "rb") as f:
-            for _schema, channel, message in make_reader(f).iter_messages(log_time_order=True):
+            for schema, channel, message in make_reader(f).iter_messages(log_time_order=True):
+                if schema is not None and schema.name == planner_calls.SCHEMA_NAME:
+                    yield channel.topic, planner_calls.from_json(message.data)
+                    continue
                 cls = message_class_for_key(channel.topic)
                 if cls is not None:
                     yield channel.topic, cls.FromString(message.data)

@@ -113,6 +113,8 @@ class RunStats:
     lockstep_timeouts: int = 0
     lockstep_wait_s: float = 0.0
     send_errors: int = 0
+    untrusted_ignored: int = 0
+    """Frames accepted unsigned while signing is on (the allow-list): never handled."""
 
     @property
     def realtime_factor(self) -> float:
@@ -136,21 +138,59 @@ def _send(ep: Any, msg: Any, stats: RunStats | None) -> int:
     return 1
 
 
-def _route(endpoints: Sequence[Any], out: list[tuple[int | None, Any]], stats: RunStats | None = None) -> int:
+def _route(
+    endpoints: Sequence[Any],
+    out: list[tuple[int | None, Any]],
+    stats: RunStats | None = None,
+    live: Sequence[bool] | None = None,
+) -> int:
+    """Send ``out``: to one link, to every link with a peer (None), or to every other (``-1 - link``);
+    ``live`` (:class:`LinkTrust`) narrows "with a peer" to the links that are live."""
     n = 0
     for link, msg in out:
         if link is None:
             for ep in endpoints:
-                if ep.has_peer:
+                if live[ep.index] if live is not None else ep.has_peer:
                     n += _send(ep, msg, stats)
         elif link >= 0:
             n += _send(endpoints[link], msg, stats)
         else:
             skip = -1 - link
             for ep in endpoints:
-                if ep.index != skip and ep.has_peer:
+                if ep.index != skip and (live[ep.index] if live is not None else ep.has_peer):
                     n += _send(ep, msg, stats)
     return n
+
+
+class LinkTrust:
+    """Which links are live for the vessel's purposes: telemetry streams, broadcast and routed
+    messages, the lockstep start.
+
+    A link is live when its endpoint has a peer and, with signing on (the endpoint has a
+    verifier), a *trusted* (signed) frame arrived on it within the endpoint's ``peer_timeout_s``
+    (wall time). A frame accepted unsigned through the allow-list (a HEARTBEAT from a ground
+    station that cannot sign, or a forger) neither makes nor keeps a link live, and is never
+    handled (``untrusted_ignored``), as the daemon never trusts one (docs/security.md)."""
+
+    def __init__(self, endpoints: Sequence[Any]) -> None:
+        self.endpoints = endpoints
+        self.signed = [getattr(ep, "verifier", None) is not None for ep in endpoints]
+        self.last_trusted = [-math.inf] * len(endpoints)
+
+    def saw(self, received: Sequence[Any], wall_s: float) -> None:
+        """Note the trusted frames of ``received`` (a list of ``Received``)."""
+        for r in received:
+            if r.trusted:
+                self.last_trusted[r.link] = wall_s
+
+    def live(self, wall_s: float) -> list[bool]:
+        out = []
+        for i, ep in enumerate(self.endpoints):
+            ok = ep.has_peer
+            if ok and self.signed[i]:
+                ok = wall_s - self.last_trusted[i] <= getattr(ep, "peer_timeout_s", math.inf)
+            out.append(ok)
+        return out
 
 
 def _fds(endpoints: Sequence[Any]) -> list[int]:
@@ -193,7 +233,7 @@ def _await_answer(
             ep.poll(received)
         for i in range(seen, len(received)):
             r = received[i]
-            if lockstep.offer(r.link, r.msg):
+            if r.trusted and lockstep.offer(r.link, r.msg):
                 lockstep.waited(monotonic() - t0, timed_out=False)
                 return
         seen = len(received)
@@ -215,14 +255,15 @@ def _await_answer(
 def _await_start(
     lockstep: Lockstep, endpoints: Sequence[Any], traffic: Any, received: list[Any], stop: threading.Event
 ) -> None:
-    """Lockstep: before step 0, wait (no timeout) until the lockstep link has a peer, then (with
-    traffic) until the track publisher has a matching subscriber, at most ``timeout_s``."""
-    ep = endpoints[lockstep.link]
+    """Lockstep: before step 0, wait (no timeout) until the lockstep link is live (``trust``), then
+    (with traffic) until the track publisher has a matching subscriber, at most ``timeout_s``."""
     fds = _fds(endpoints)
-    while not stop.is_set() and not ep.has_peer:
+    trust = LinkTrust(endpoints)
+    while not stop.is_set() and not trust.live(time.monotonic())[lockstep.link]:
         for e in endpoints:
             e.poll(received)
-        if not ep.has_peer:
+        trust.saw(received, time.monotonic())
+        if not trust.live(time.monotonic())[lockstep.link]:
             _wait_readable(fds, 0.05)
     if traffic is None or stop.is_set():
         return
@@ -270,6 +311,7 @@ def run_loop(
     monotonic = time.monotonic
     gc.collect()
     gc.freeze()  # startup objects (numpy, scipy, pymavlink) never need scanning again: shorter GC pauses
+    trust = LinkTrust(endpoints)
     if lockstep is not None:
         _await_start(lockstep, endpoints, traffic, received, stop)
     t0 = monotonic()  # after the lockstep start: the factor is the loop's
@@ -291,13 +333,18 @@ def run_loop(
         if received:
             wall = monotonic()
             stats.messages_in += len(received)
+            trust.saw(received, wall)
+            live = trust.live(wall)
             for r in received:
+                if not r.trusted:
+                    stats.untrusted_ignored += 1
+                    continue
                 out = core.handle(r.link, r.msg, wall)
                 if out:
                     if lockstep is not None:
                         held.extend(out)
                     else:
-                        stats.messages_out += _route(endpoints, out, stats)
+                        stats.messages_out += _route(endpoints, out, stats, live)
             sig = bad = unk = 0
             for ep in endpoints:
                 c = ep.counters
@@ -306,13 +353,14 @@ def run_loop(
                 unk += c.unknown
             core.note_link_rejections(sig, bad, unk)
             received.clear()
+        live = trust.live(monotonic())
         if core.mission.upload is not None:
             out = core.mission.tick(monotonic())
             if lockstep is not None:
                 held.extend(out)
             else:
-                stats.messages_out += _route(endpoints, out, stats)
-        out = core.step([ep.has_peer for ep in endpoints])
+                stats.messages_out += _route(endpoints, out, stats, live)
+        out = core.step(live)
         if trajectory is not None and core.step_index % every == 0:
             _trajectory_row(trajectory, core)
         if traffic is not None:
@@ -334,10 +382,10 @@ def run_loop(
                 out.insert(k, (lockstep.link, counter))
             held.extend(out)
             if held and (sample or core.step_index % every == 0):
-                stats.messages_out += _route(endpoints, held, stats)
+                stats.messages_out += _route(endpoints, held, stats, live)
                 held.clear()
         elif out:
-            stats.messages_out += _route(endpoints, out, stats)
+            stats.messages_out += _route(endpoints, out, stats, live)
     # the link counters of the last polls (even when nothing was accepted)
     core.note_link_rejections(
         sum(ep.counters.signature for ep in endpoints),
@@ -480,6 +528,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 f"({stats.realtime_factor:.1f}x), max lag {stats.max_lag_steps:.2f} steps, "
                 f"{stats.late_steps} late steps, in {stats.messages_in}, out {stats.messages_out}, "
                 f"send errors {stats.send_errors}, internal errors {core.internal_errors}, "
+                f"untrusted ignored {stats.untrusted_ignored}, "
                 f"rejected {c}"
                 + (
                     f"; lockstep answered {stats.lockstep_answered}, timeouts {stats.lockstep_timeouts}, "

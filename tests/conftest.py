@@ -97,6 +97,7 @@ TIERS: dict[str, str] = {
     "test_hostile_mavlink": INTEGRATION,
     "test_sil_fuzz": INTEGRATION,
     "test_sil_params": INTEGRATION,
+    "test_sil_trust": INTEGRATION,
     "test_telemetry_zenoh": INTEGRATION,
     "test_traffic_zenoh": INTEGRATION,
     "test_campaign": SIL,

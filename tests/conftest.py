@@ -60,6 +60,7 @@ TIERS: dict[str, str] = {
     "test_fleet": INTEGRATION,
     "test_frames": UNIT,
     "test_golden_planners": UNIT,
+    "test_ingest_fairness": UNIT,
     "test_links_mavlink": UNIT,
     "test_lockstep": UNIT,
     "test_navigation_function": UNIT,

@@ -433,13 +433,22 @@ def test_a_flood_of_malformed_payloads_is_counted_and_valid_tracks_still_arrive(
             sub.drain(table, clock["t"], max_items=2000)
             clock["t"] += 0.25
 
-        assert _wait_for(lambda: table.counts["protobuf"] >= n_junk and len(table) == 3, pump)
-        assert table.counts.as_dict() == {"protobuf": n_junk}
+        # every payload is accounted for: stored, rejected as junk, or replaced on its key by a
+        # newer one before it was read (the queue's latest-wins rule: junk, and the valid reports
+        # of the flood that the first pump's reports replaced)
+        def accounted() -> int:
+            return table.accepted + table.counts.total
+
+        assert _wait_for(lambda: accounted() >= n_junk + traffic.published and len(table) == 3, pump)
+        assert set(table.counts.as_dict()) == {"protobuf", "superseded"}
         assert sub.queue.dropped_overflow == 0 and sub.callback_errors == 0
         assert {r.identity for r in table.snapshot()} == {s.id for s in SPECS}
-        # every valid report is stored: stop publishing and let the last ones in flight arrive
-        assert _wait_for(lambda: table.accepted == traffic.published, lambda: sub.drain(table, clock["t"]))
-        assert during_flood >= 3 and table.counts.as_dict() == {"protobuf": n_junk}
+        # stop publishing and let the last ones in flight arrive: all accounted for, and every valid
+        # report stored but those replaced by a newer report of their own track
+        assert _wait_for(
+            lambda: accounted() == n_junk + traffic.published, lambda: sub.drain(table, clock["t"])
+        )
+        assert during_flood >= 3 and table.accepted >= traffic.published - during_flood
         junk_pub.undeclare()
         sub.close()
         traffic.close()

@@ -55,6 +55,8 @@ too_many_tracks              a new track while ``max_tracks`` are stored, none h
                              and none ranks below it (see "Capacity")
 source_quota                 the same within the ``max_tracks_per_source`` of its source
 queue_overflow               (counted by the ingest queue: payloads dropped before ingest)
+superseded                   (counted by the ingest queue: a newer payload on the same key
+                             arrived before this one was read; latest wins)
 ===========================  ==============================================================
 
 AIS "not available" sentinels (ITU-R M.1371), per field:
@@ -158,6 +160,7 @@ REASONS = (
     "too_many_tracks",
     "source_quota",
     "queue_overflow",
+    "superseded",
 )
 #: fields dropped (or fixed) with the track kept, counted in ``TrackTable.notices``
 NOTICES = ("heading_not_available", "rate_of_turn_not_available", "course_not_available_at_rest")

@@ -36,7 +36,7 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, TextIO
 
@@ -253,13 +253,21 @@ def _await_answer(
 
 
 def _await_start(
-    lockstep: Lockstep, endpoints: Sequence[Any], traffic: Any, received: list[Any], stop: threading.Event
+    lockstep: Lockstep,
+    endpoints: Sequence[Any],
+    traffic: Any,
+    received: list[Any],
+    stop: threading.Event,
+    keepalive: Callable[[float], Any] | None = None,
 ) -> None:
-    """Lockstep: before step 0, wait (no timeout) until the lockstep link is live (``trust``), then
-    (with traffic) until the track publisher has a matching subscriber, at most ``timeout_s``."""
+    """Lockstep: before step 0, wait (no timeout; ``keepalive`` fed) until the lockstep link is
+    live (:class:`LinkTrust`), then (with traffic) until the track publisher has a matching
+    subscriber, at most ``timeout_s``."""
     fds = _fds(endpoints)
     trust = LinkTrust(endpoints)
     while not stop.is_set() and not trust.live(time.monotonic())[lockstep.link]:
+        if keepalive is not None:
+            keepalive(time.monotonic())
         for e in endpoints:
             e.poll(received)
         trust.saw(received, time.monotonic())
@@ -288,6 +296,7 @@ def run_loop(
     lockstep: Lockstep | None = None,
     trajectory: TextIO | None = None,
     barrier: Any = None,
+    notifier: Any = None,
 ) -> RunStats:
     """Run the I/O loop until ``stop`` is set or ``duration_steps`` steps (0 = forever).
 
@@ -299,7 +308,9 @@ def run_loop(
     NAMED_VALUE_INT (traffic reports published so far). ``trajectory`` receives
     :data:`TRAJECTORY_HEADER` rows every 0.1 s of simulated time (``repr`` floats: exact).
     ``barrier`` (:class:`~sil_vessel.barrier.FleetBarrier`) is arrived at every 0.1 s of
-    simulated time, after the lockstep answer."""
+    simulated time, after the lockstep answer. ``notifier``
+    (:class:`~guidance_service.daemon.systemd.Notifier`) gets ``keepalive`` every iteration
+    (systemd's ``WatchdogSec``), and while the lockstep start waits for its controller."""
     from guidance_service.mavlink.endpoint import Received
     from guidance_service.world import OwnShip
 
@@ -312,8 +323,9 @@ def run_loop(
     gc.collect()
     gc.freeze()  # startup objects (numpy, scipy, pymavlink) never need scanning again: shorter GC pauses
     trust = LinkTrust(endpoints)
+    keepalive = notifier.keepalive if notifier is not None else None
     if lockstep is not None:
-        _await_start(lockstep, endpoints, traffic, received, stop)
+        _await_start(lockstep, endpoints, traffic, received, stop, keepalive)
     t0 = monotonic()  # after the lockstep start: the factor is the loop's
     every = max(1, core.rate_hz // TRAJECTORY_HZ)
     held: list[tuple[int | None, Any]] = []  # lockstep: sent with the next sample (or 0.1 s)
@@ -322,6 +334,8 @@ def run_loop(
         _trajectory_row(trajectory, core)
     pacer.start()
     while not stop.is_set() and (duration_steps <= 0 or core.step_index < duration_steps):
+        if keepalive is not None:
+            keepalive(monotonic())
         pacer.wait_for(core.step_index)
         if lockstep is not None and lockstep.pending is not None:
             _await_answer(lockstep, endpoints, received, stop)
@@ -503,6 +517,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                 file=sys.stderr,
                 flush=True,
             )
+        from guidance_service.daemon.systemd import Notifier
+
+        notifier = Notifier()  # systemd Type=notify: READY=1 now, WATCHDOG=1 from the loop
+        notifier.ready()
         with contextlib.ExitStack() as files:
             traj = None
             if cfg.sim.trajectory_file:
@@ -520,7 +538,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                     session, cfg.sim.barrier_id, cfg.sim.barrier_members, timeout_s=cfg.sim.barrier_timeout_s
                 )
                 files.callback(barrier.close)
-            stats = run_loop(core, endpoints, pacer, traffic, duration_steps, stop, lockstep, traj, barrier)
+            files.callback(notifier.stopping)
+            stats = run_loop(
+                core, endpoints, pacer, traffic, duration_steps, stop, lockstep, traj, barrier, notifier
+            )
         if not args.quiet:
             c = core.counts()
             print(

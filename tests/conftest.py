@@ -99,6 +99,7 @@ TIERS: dict[str, str] = {
     "test_sil_fuzz": INTEGRATION,
     "test_sil_params": INTEGRATION,
     "test_sil_trust": INTEGRATION,
+    "test_sil_watchdog": INTEGRATION,
     "test_telemetry_zenoh": INTEGRATION,
     "test_traffic_zenoh": INTEGRATION,
     "test_campaign": SIL,

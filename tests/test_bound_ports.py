@@ -8,7 +8,9 @@ import socket
 import subprocess
 import sys
 
-from guidance_service.bound_ports import listening_tcp_ports, resolve_listen_endpoints
+import pytest
+
+from guidance_service.bound_ports import bound_ports, listening_tcp_ports, resolve_listen_endpoints
 from guidance_service.bus.session import open_session
 
 
@@ -22,9 +24,79 @@ def test_a_listening_socket_of_this_process_is_found_and_a_closed_one_is_not():
     assert ("127.0.0.1", port) not in listening_tcp_ports()
 
 
-def test_endpoints_with_a_port_or_another_protocol_are_returned_unchanged():
-    eps = ["tcp/127.0.0.1:7447", "udp/127.0.0.1:0", "tcp/[::1]:0", "serial//dev/ttyUSB0"]
+def test_endpoints_with_a_port_or_without_one_are_returned_unchanged():
+    eps = ["tcp/127.0.0.1:7447", "unixsock-stream//tmp/z.sock", "serial//dev/ttyUSB0", "tcp/example.org:0"]
     assert resolve_listen_endpoints(eps) == eps
+
+
+def test_a_bound_unconnected_udp_socket_resolves_a_udp_endpoint_a_connected_one_does_not():
+    with (
+        socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as u,
+        socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as c,
+    ):
+        u.bind(("127.0.0.1", 0))
+        c.bind(("127.0.0.1", 0))
+        c.connect(u.getsockname())  # a client socket: never taken for a listener
+        pu, pc = u.getsockname()[1], c.getsockname()[1]
+        found = bound_ports("udp")
+        assert ("127.0.0.1", pu) in found and ("127.0.0.1", pc) not in found
+        others = {p for a, p in found if a in ("127.0.0.1", "0.0.0.0")} - {pu}
+        assert resolve_listen_endpoints(["udp/127.0.0.1:0"], others) == [f"udp/127.0.0.1:{pu}"]
+        assert resolve_listen_endpoints(["quic/127.0.0.1:0?x=1"], others) == [f"quic/127.0.0.1:{pu}?x=1"]
+        assert resolve_listen_endpoints(["tcp/127.0.0.1:0"], others) == ["tcp/127.0.0.1:0"]  # not TCP
+
+
+def test_ipv6_and_localhost_endpoints_resolve_and_a_wildcard_serves_its_family():
+    if not socket.has_ipv6:
+        pytest.skip("no IPv6 on this host")
+    with socket.socket(socket.AF_INET6, socket.SOCK_STREAM) as s6:
+        try:
+            s6.bind(("::1", 0))
+        except OSError:
+            pytest.skip("no IPv6 loopback on this host")
+        s6.listen()
+        p6 = s6.getsockname()[1]
+        assert ("::1", p6) in bound_ports("tcp") and ("::1", p6) not in listening_tcp_ports()
+        others = {p for _a, p in bound_ports("tcp")} - {p6}
+        assert resolve_listen_endpoints(["tcp/[::1]:0"], others) == [f"tcp/[::1]:{p6}"]
+        assert resolve_listen_endpoints(["tls/[::1]:0#x"], others) == [f"tls/[::1]:{p6}#x"]
+        assert resolve_listen_endpoints(["tcp/localhost:0"], others) == [f"tcp/localhost:{p6}"]
+        assert resolve_listen_endpoints(["tcp/127.0.0.1:0"], others) == ["tcp/127.0.0.1:0"]  # other family
+    with socket.socket() as w:
+        w.bind(("0.0.0.0", 0))
+        w.listen()
+        pw = w.getsockname()[1]
+        others = {p for _a, p in bound_ports("tcp")} - {pw}
+        assert resolve_listen_endpoints(["ws/127.0.0.1:0"], others) == [f"ws/127.0.0.1:{pw}"]
+
+
+def test_two_protocols_on_one_transport_and_host_are_left_as_given():
+    with socket.socket() as a, socket.socket() as b:
+        for s in (a, b):
+            s.bind(("127.0.0.1", 0))
+            s.listen()
+        ours = {p for h, p in listening_tcp_ports() if h in ("127.0.0.1", "0.0.0.0")}
+        others = ours - {a.getsockname()[1], b.getsockname()[1]}
+        eps = ["tcp/127.0.0.1:0", "ws/127.0.0.1:0"]  # two candidates, no telling which is which
+        assert resolve_listen_endpoints(eps, others) == eps
+
+
+def test_a_zenoh_session_on_udp_tcp6_and_tcp_port_0_reports_locators_clients_connect_to():
+    import zenoh
+
+    eps = ["tcp/127.0.0.1:0", "udp/127.0.0.1:0", "tcp/[::1]:0"]
+    s = open_session("peer", eps, [])
+    try:
+        resolved = resolve_listen_endpoints(eps)
+        assert all(re.fullmatch(r"(tcp|udp)/(127\.0\.0\.1|\[::1\]):[1-9]\d*", r) for r in resolved), resolved
+        for locator in resolved[1:]:  # a client fails to open with no listener there
+            client = open_session("client", [], [locator])
+            try:
+                assert isinstance(client, zenoh.Session)
+            finally:
+                client.close()
+    finally:
+        s.close()
 
 
 def test_a_port_0_endpoint_resolves_only_when_the_port_is_unambiguous():

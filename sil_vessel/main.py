@@ -220,9 +220,10 @@ def _await_answer(
     endpoints: Sequence[Any],
     received: list[Any],
     stop: threading.Event,
+    keepalive: Callable[[float], Any] | None = None,
 ) -> None:
     """Poll every endpoint into ``received`` until the lockstep link answers the pending sample,
-    the wall-clock timeout passes (counted) or ``stop`` is set."""
+    the wall-clock timeout passes (counted) or ``stop`` is set (``keepalive`` fed meanwhile)."""
     monotonic = time.monotonic
     t0 = monotonic()
     deadline = t0 + lockstep.timeout_s
@@ -238,6 +239,8 @@ def _await_answer(
                 return
         seen = len(received)
         now = monotonic()
+        if keepalive is not None:
+            keepalive(now)
         if now >= deadline or stop.is_set():
             pending = lockstep.pending
             lockstep.waited(now - t0, timed_out=not stop.is_set())
@@ -338,7 +341,7 @@ def run_loop(
             keepalive(monotonic())
         pacer.wait_for(core.step_index)
         if lockstep is not None and lockstep.pending is not None:
-            _await_answer(lockstep, endpoints, received, stop)
+            _await_answer(lockstep, endpoints, received, stop, keepalive)
         else:
             for ep in endpoints:
                 ep.poll(received)

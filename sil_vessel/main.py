@@ -138,39 +138,33 @@ def _send(ep: Any, msg: Any, stats: RunStats | None) -> int:
     return 1
 
 
-def _route(
-    endpoints: Sequence[Any],
-    out: list[tuple[int | None, Any]],
-    stats: RunStats | None = None,
-    live: Sequence[bool] | None = None,
-) -> int:
-    """Send ``out``: to one link, to every link with a peer (None), or to every other (``-1 - link``);
-    ``live`` (:class:`LinkTrust`) narrows "with a peer" to the links that are live."""
+def _route(endpoints: Sequence[Any], out: list[tuple[int | None, Any]], stats: RunStats | None = None) -> int:
     n = 0
     for link, msg in out:
         if link is None:
             for ep in endpoints:
-                if live[ep.index] if live is not None else ep.has_peer:
+                if ep.has_peer:
                     n += _send(ep, msg, stats)
         elif link >= 0:
             n += _send(endpoints[link], msg, stats)
         else:
             skip = -1 - link
             for ep in endpoints:
-                if ep.index != skip and (live[ep.index] if live is not None else ep.has_peer):
+                if ep.index != skip and ep.has_peer:
                     n += _send(ep, msg, stats)
     return n
 
 
 class LinkTrust:
-    """Which links are live for the vessel's purposes: telemetry streams, broadcast and routed
-    messages, the lockstep start.
+    """Which links have a live *controller*: the lockstep start waits for one, and a lockstep
+    answer counts only from a trusted frame.
 
     A link is live when its endpoint has a peer and, with signing on (the endpoint has a
     verifier), a *trusted* (signed) frame arrived on it within the endpoint's ``peer_timeout_s``
     (wall time). A frame accepted unsigned through the allow-list (a HEARTBEAT from a ground
     station that cannot sign, or a forger) neither makes nor keeps a link live, and is never
-    handled (``untrusted_ignored``), as the daemon never trusts one (docs/security.md)."""
+    handled (``untrusted_ignored``), as the daemon never trusts one (docs/security.md). It may
+    still *watch*: telemetry streams to every link with a peer (the allow-list's purpose)."""
 
     def __init__(self, endpoints: Sequence[Any]) -> None:
         self.endpoints = endpoints
@@ -325,7 +319,6 @@ def run_loop(
     monotonic = time.monotonic
     gc.collect()
     gc.freeze()  # startup objects (numpy, scipy, pymavlink) never need scanning again: shorter GC pauses
-    trust = LinkTrust(endpoints)
     keepalive = notifier.keepalive if notifier is not None else None
     if lockstep is not None:
         _await_start(lockstep, endpoints, traffic, received, stop, keepalive)
@@ -350,8 +343,6 @@ def run_loop(
         if received:
             wall = monotonic()
             stats.messages_in += len(received)
-            trust.saw(received, wall)
-            live = trust.live(wall)
             for r in received:
                 if not r.trusted:
                     stats.untrusted_ignored += 1
@@ -361,7 +352,7 @@ def run_loop(
                     if lockstep is not None:
                         held.extend(out)
                     else:
-                        stats.messages_out += _route(endpoints, out, stats, live)
+                        stats.messages_out += _route(endpoints, out, stats)
             sig = bad = unk = 0
             for ep in endpoints:
                 c = ep.counters
@@ -370,14 +361,13 @@ def run_loop(
                 unk += c.unknown
             core.note_link_rejections(sig, bad, unk)
             received.clear()
-        live = trust.live(monotonic())
         if core.mission.upload is not None:
             out = core.mission.tick(monotonic())
             if lockstep is not None:
                 held.extend(out)
             else:
-                stats.messages_out += _route(endpoints, out, stats, live)
-        out = core.step(live)
+                stats.messages_out += _route(endpoints, out, stats)
+        out = core.step([ep.has_peer for ep in endpoints])
         if trajectory is not None and core.step_index % every == 0:
             _trajectory_row(trajectory, core)
         if traffic is not None:
@@ -399,10 +389,10 @@ def run_loop(
                 out.insert(k, (lockstep.link, counter))
             held.extend(out)
             if held and (sample or core.step_index % every == 0):
-                stats.messages_out += _route(endpoints, held, stats, live)
+                stats.messages_out += _route(endpoints, held, stats)
                 held.clear()
         elif out:
-            stats.messages_out += _route(endpoints, out, stats, live)
+            stats.messages_out += _route(endpoints, out, stats)
     # the link counters of the last polls (even when nothing was accepted)
     core.note_link_rejections(
         sum(ep.counters.signature for ep in endpoints),

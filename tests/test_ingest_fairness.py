@@ -45,7 +45,7 @@ def test_latest_wins_per_key_in_place():
     q.push(*good("sil", "b", 1.0), 0.0)
     for k in range(1, 1000):  # a burst on one key: only its newest is read, in its first turn
         q.push(*good("sil", "a", 1.0 + k * 0.01, north_m=6.0 + k * 0.001), 0.0)
-    assert len(q) == 2 and q.superseded == 999
+    assert len(q) == 2 and q.superseded == 999 and q.superseded_by_source == {"sil": 999}
     table = TrackTable()
     assert q.drain(table, 11.0, max_items=1) == 1
     stored = table.get("sil/a")

@@ -1,26 +1,28 @@
-"""sil-vessel with signing on trusts only signed frames for what matters: an allow-listed unsigned
-HEARTBEAT (a ground station that cannot sign, or a forger) neither makes nor keeps a link live
-(no telemetry streamed to it) and an allow-listed unsigned command is never handled; a signed
-HEARTBEAT makes the link live, and it stops being live once only unsigned frames keep coming.
-Without signing, the same unsigned HEARTBEAT makes the link live (the other side).
+"""sil-vessel with signing on trusts only signed frames: an allow-listed unsigned frame (a
+HEARTBEAT from a ground station that cannot sign, or a forger; an unsigned arm command) is never
+handled, and it neither makes nor keeps a controller link live - the lockstep start does not
+happen on it - while a signed HEARTBEAT does start it. An unsigned watcher still receives the
+telemetry (the allow-list's purpose: read-only). Without signing, the same unsigned frames are
+handled and start the run (the other side).
 
-A real udpin endpoint on loopback and the real I/O loop (:func:`sil_vessel.main.run_loop`) in a
-thread at real time; every wait is bounded and judged on datagrams and counters, not durations.
+A real udpin endpoint on loopback and the real I/O loop (:func:`sil_vessel.main.run_loop`, in
+lockstep) in a thread; every wait is bounded and judged on steps, datagrams and counters.
 """
 
 from __future__ import annotations
 
+import math
 import socket
 import threading
 import time
 from collections.abc import Iterator
-from contextlib import contextmanager, suppress
+from contextlib import contextmanager
 
 import pytest
 
 from guidance_service.mavlink.dialect import mavlink, message_id
 from guidance_service.mavlink.endpoint import MavlinkEndpoint
-from sil_vessel.clock import Pacer
+from sil_vessel.clock import Lockstep, Pacer
 from sil_vessel.config import config_from_mapping
 from sil_vessel.core import SilCore
 from sil_vessel.harness.procs import free_port
@@ -55,23 +57,18 @@ def arm(mv: mavlink.MAVLink) -> bytes:
 @contextmanager
 def vessel(key: bytes | None) -> Iterator[tuple[SilCore, int, dict]]:
     """A SilCore behind one udpin endpoint (HEARTBEAT and COMMAND_LONG allow-listed unsigned when
-    ``key``), its loop in a thread at real time; yields (core, port, result)."""
+    ``key``), its loop in lockstep on that link in a thread (speedup max, 20 ms answer timeout);
+    yields (core, port, result)."""
     port = free_port()
-    ep = MavlinkEndpoint.open(
-        0,
-        f"udpin:127.0.0.1:{port}",
-        1,
-        1,
-        key,
-        ALLOWED if key else frozenset(),
-        peer_timeout_s=PEER_TIMEOUT_S,
-    )
+    ids = ALLOWED if key else frozenset()
+    ep = MavlinkEndpoint.open(0, f"udpin:127.0.0.1:{port}", 1, 1, key, ids, peer_timeout_s=PEER_TIMEOUT_S)
     core = SilCore(config_from_mapping({}))
     stop = threading.Event()
     result: dict = {}
 
     def loop() -> None:
-        result["stats"] = run_loop(core, [ep], Pacer(core.dt_s, 1.0), None, 0, stop)
+        lockstep = Lockstep(0, 0.02)
+        result["stats"] = run_loop(core, [ep], Pacer(core.dt_s, math.inf), None, 0, stop, lockstep)
 
     th = threading.Thread(target=loop, daemon=True)
     th.start()
@@ -101,30 +98,21 @@ def feed_and_count(sock: socket.socket, port: int, frames, seconds: float) -> in
     return got
 
 
-def drain(sock: socket.socket, seconds: float) -> None:
-    end = time.monotonic() + seconds
-    sock.settimeout(0.05)
-    while time.monotonic() < end:
-        with suppress(TimeoutError):
-            sock.recv(65535)
-
-
-def test_with_signing_an_unsigned_heartbeat_never_makes_or_keeps_a_link_live():
+def test_with_signing_unsigned_frames_are_never_handled_and_never_start_the_run():
     forger, legit = (socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(2))
     plain = gcs()
     try:
         with vessel(KEY) as (core, port, result):
-            # unsigned HEARTBEATs (and an unsigned arm, both allow-listed): nothing streams, no arm
-            got = feed_and_count(forger, port, lambda: [heartbeat(plain), arm(plain)], 1.5)
-            assert got == 0
-            assert not core.ap.armed
-            # one signed HEARTBEAT: the link is live, telemetry streams (to every peer of the socket)
+            # unsigned HEARTBEATs and an unsigned arm (both allow-listed): no start, no arm
+            feed_and_count(forger, port, lambda: [heartbeat(plain), arm(plain)], 1.5)
+            assert core.step_index == 0 and not core.ap.armed
+            # one signed HEARTBEAT: the controller link is live, the run starts
             signed = gcs(KEY)
-            assert feed_and_count(legit, port, lambda: [heartbeat(signed)], 1.0) > 5
-            # the signed station falls silent; unsigned HEARTBEATs alone do not keep the link live
-            feed_and_count(forger, port, lambda: [heartbeat(plain)], PEER_TIMEOUT_S + 0.5)
-            drain(forger, 0.2)
-            assert feed_and_count(forger, port, lambda: [heartbeat(plain)], 1.0) == 0
+            got = feed_and_count(legit, port, lambda: [heartbeat(signed)], 1.0)
+            assert core.step_index > 100 and got > 5
+            # the unsigned sender may watch (telemetry to every peer), never command
+            assert feed_and_count(forger, port, lambda: [arm(plain)], 0.5) > 0
+            assert not core.ap.armed
         stats: RunStats = result["stats"]
         assert stats.untrusted_ignored >= 20  # every unsigned frame counted, none handled
     finally:
@@ -132,12 +120,15 @@ def test_with_signing_an_unsigned_heartbeat_never_makes_or_keeps_a_link_live():
         legit.close()
 
 
-def test_without_signing_the_same_heartbeat_makes_the_link_live():
+def test_without_signing_the_same_frames_are_handled_and_start_the_run():
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     plain = gcs()
     try:
-        with vessel(None) as (_core, port, result):
+        with vessel(None) as (core, port, result):
             assert feed_and_count(sock, port, lambda: [heartbeat(plain)], 1.0) > 5
+            assert core.step_index > 100
+            feed_and_count(sock, port, lambda: [arm(plain)], 0.5)
+            assert core.ap.armed
         assert result["stats"].untrusted_ignored == 0
     finally:
         sock.close()

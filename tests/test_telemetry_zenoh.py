@@ -448,7 +448,9 @@ def test_a_flood_of_malformed_payloads_is_counted_and_valid_tracks_still_arrive(
         assert _wait_for(
             lambda: accounted() == n_junk + traffic.published, lambda: sub.drain(table, clock["t"])
         )
-        assert during_flood >= 3 and table.accepted >= traffic.published - during_flood
+        replaced = sub.queue.superseded_by_source
+        assert table.accepted + replaced.get("sil", 0) == traffic.published and during_flood >= 3
+        assert table.counts["protobuf"] + replaced.get("evil", 0) == n_junk
         junk_pub.undeclare()
         sub.close()
         traffic.close()

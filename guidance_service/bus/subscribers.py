@@ -67,6 +67,8 @@ class IngestQueue:
         self.drained = 0
         #: samples pushed per track source (the key's second-to-last chunk)
         self.pushed_by_source: dict[str, int] = {}
+        #: samples superseded (latest wins) per track source
+        self.superseded_by_source: dict[str, int] = {}
         #: receive time of the newest pushed sample (None before the first)
         self.last_received_s: float | None = None
         self._forwarded_overflow = 0
@@ -100,6 +102,7 @@ class IngestQueue:
             old = q.get(key) if q is not None else None
             if q is not None and old is not None:
                 self.superseded += 1
+                self.superseded_by_source[src] = self.superseded_by_source.get(src, 0) + 1
                 grown = self.queued_bytes + size - len(old[0])
                 if self.max_bytes is None or grown <= self.max_bytes:
                     q[key] = item  # in place: the key keeps its turn

@@ -20,6 +20,7 @@ from guidance_service.evaluation import (
 )
 from tests.evaluation_scenes import (
     T_END,
+    TargetResult,
     check,
     crossing_from_port,
     crossing_from_starboard,
@@ -201,3 +202,44 @@ def test_a_target_recorded_over_a_shorter_span_is_a_clear_error():
     short = target("x", (5000.0, 0.0), STRAIGHT, 50.0)
     with pytest.raises(ValueError, match="'x': recorded over"):
         run(o, [short])
+
+
+# --- the CPA of the pass when own ship starts from rest ------------------------------------------
+
+
+def _from_rest_behind_slower(turn_deg: float | None) -> TargetResult:
+    """Own ship at rest for 60 s, then north at 6 m/s (a turn of ``turn_deg`` at t = 100 s), 500 m
+    behind a target running north at 3 m/s: a collision course at t = 0 (own ship judged at its
+    median speed), the range opens to 680 m while own ship gets under way, and a 40 deg turn passes
+    wider than 500 m, so the closest approach of the whole run is at t = 0."""
+    segs = [(0.0, 0.0, 0.0), (60.0, 0.0, 6.0)]
+    if turn_deg is not None:
+        segs.append((100.0, turn_deg, 6.0))
+    o = own((0.0, 0.0), segs, 1500.0)
+    return one(o, target("slow", (500.0, 0.0), [(0.0, 0.0, 3.0)], 1500.0))
+
+
+def test_from_rest_the_cpa_is_that_of_the_pass_and_a_substantial_turn_passes_c2():
+    res = _from_rest_behind_slower(40.0)
+    assert res.situation == "overtaking" and res.onset_t_s == 0.0
+    assert res.min_distance_m == pytest.approx(500.0)  # at t = 0, not the CPA of the encounter
+    assert res.cpa_t_s > 60.0
+    c2 = check(res, "C2")
+    assert c2.passed and c2.value == pytest.approx(40.0)
+
+
+def test_from_rest_without_a_turn_c2_still_fails():
+    res = _from_rest_behind_slower(None)
+    assert res.situation == "overtaking" and res.cpa_t_s > 60.0
+    c2 = check(res, "C2")
+    assert not c2.passed and c2.value == pytest.approx(0.0)
+
+
+def test_under_way_from_the_start_the_cpa_is_the_minimum_from_the_onset():
+    """Own ship under way at t = 0 (no getting under way): the CPA is the run's closest approach
+    after the onset, as before."""
+    o = own((0.0, 0.0), STRAIGHT, 1500.0)
+    res = one(o, target("slow", (500.0, 300.0), [(0.0, 0.0, 3.0)], 1500.0))
+    assert res.situation == "overtaking" and res.onset_t_s == 0.0
+    assert res.cpa_t_s == pytest.approx(500.0 / 3.0, abs=1.0)
+    assert res.min_distance_m == pytest.approx(300.0, abs=0.1)

@@ -156,7 +156,8 @@ def evaluate(
             continue
         assert k_on is not None
         k_ref = k_on if k_on < om.k_underway else max(k_on, k_full)
-        k_cpa = k_on + int(np.argmin(rel.distance_m[k_on:]))
+        k_from = max(k_on, om.k_underway)  # the CPA of the pass, once own ship is under way
+        k_cpa = k_from + int(np.argmin(rel.distance_m[k_from:]))
         k_ref = min(k_ref, k_cpa)
         k_pc = past_and_clear_index(rel, k_cpa, p)
         e = Encounter(t, rel, om.course_rad, om.speed_mps, tg.radius_m, situation, k_on, k_ref, k_cpa, k_pc)

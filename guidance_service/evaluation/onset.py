@@ -16,8 +16,12 @@ CPA and the moment it is past and clear.
   head-on |beta| < 13 deg and |alpha| < 13 deg; else crossing, 0 <= beta <= 112.5 deg give-way
   (beta = 0 exactly, a target dead ahead that is not head-on, is given way to), -112.5 <= beta < 0
   stand-on; a target farther aft than 112.5 deg that is not overtaking is no encounter.
-* **CPA** k_cpa: the sample of minimum distance from k_on to the end of the run (one encounter
-  per target: the first).
+* **CPA** k_cpa: the sample of minimum distance from k_on, or from k_u when own ship is not yet
+  under way at the onset, to the end of the run (one encounter per target: the first). Before
+  k_u own ship is judged as a vessel about to get under way; a range that opens only while it
+  gets under way (a slower target ahead) is not the passing, whose CPA comes later even when it
+  is wider than the starting range (else the windows [onset, CPA] of C2 and C3 are one sample
+  and no action can pass).
 * **Past and clear** k_pc: the first sample from k_cpa on at which the range is opening and the
   target is at least ``clear_bearing_deg`` off own bow (abaft the beam by 22.5 deg), or beyond
   the encounter ring; the last sample if never. Every duty lasts until then (Rule 8(d)).

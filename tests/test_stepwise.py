@@ -1,9 +1,11 @@
 import math
+from dataclasses import replace
 
 import pytest
 
 from guidance_service.guidance import stepwise
 from guidance_service.guidance.stepwise import GuidanceParams
+from guidance_service.params import ParamError, from_mapping
 from guidance_service.planners import navigation_function as nf
 from guidance_service.planners import stream_function as sf
 from guidance_service.planners.base import PlannerStep
@@ -186,3 +188,118 @@ def test_a_duty_is_remembered_with_the_onset_course_in_the_guidance_state(method
     assert g2.duties["h"].onset_course_rad == duty.onset_course_rad
     off = replace(p, duties=replace(p.duties, enabled=False))
     assert stepwise.plan_next(stepwise.start(START, TARGET), off, WS, 0.0, OWN, 0.0, head_on).duties == {}
+
+
+# --- no-progress detection and its fallback chain --------------------------------------------------
+
+
+def _planner_towards(angle_deg: float, length_m: float = 1.0, calls: list | None = None):
+    """A planner step that sails ``length_m`` at ``angle_deg`` off the bearing to the target (+ =
+    clockwise seen from above, NED); records ``(n_r, step_dt_s)`` in ``calls``."""
+
+    def step(inp, params, variant=None):
+        if calls is not None:
+            calls.append((params.n_r, inp.step_dt_s))
+        cn, ce = inp.current_waypoint
+        b = math.atan2(inp.target[1] - ce, inp.target[0] - cn) + math.radians(angle_deg)
+        return PlannerStep((cn + length_m * math.cos(b), ce + length_m * math.sin(b)), False, 1.0, 3)
+
+    return step
+
+
+def _legs(p: GuidanceParams, n: int, obstacles=()):
+    g = stepwise.start(START, TARGET)
+    for _ in range(n):
+        g = stepwise.plan_next(g, p, WS, 0.0, OWN, float(g.path.n_segments - 1) if g.path else 0.0, obstacles)
+    return g
+
+
+def test_progress_ratio_is_the_progress_towards_the_target_over_the_path_length():
+    assert stepwise.progress_ratio([(1.0, 1.0), (0.0, 1.0)]) == pytest.approx(0.5)
+    assert stepwise.progress_ratio([(-0.5, 1.0), (-0.5, 1.0)]) == pytest.approx(-0.5)
+    assert stepwise.progress_ratio([]) == 1.0
+
+
+def test_legs_that_make_progress_are_not_flagged(monkeypatch):
+    """60 deg off the target bearing: ratio cos(60 deg) = 0.5 > 0, never detected."""
+    monkeypatch.setattr(nf, "step", _planner_towards(60.0))
+    g = _legs(GuidanceParams(method="nf"), 8)
+    assert g.no_progress_steps == 0 and g.no_progress_fallbacks == 0 and len(g.waypoints) == 9
+    assert g.last_event.progress_fallback is None
+
+
+def test_retreating_legs_are_detected_once_the_window_is_full_and_the_other_planner_takes_over(monkeypatch):
+    """The planner sails 100 deg off the bearing to the target (ratio cos(100 deg) < 0): the first
+    window_legs - 1 legs are not judged; the 4th is, and the sf step (45 deg off: ratio 0.71,
+    more progress, a turn of 55 deg) replaces it; the wider ring is tried first (the same planner,
+    n_r and step time doubled together) and rejected (it retreats too)."""
+    calls: list = []
+    monkeypatch.setattr(nf, "step", _planner_towards(100.0, calls=calls))
+    monkeypatch.setattr(sf, "step", _planner_towards(45.0))
+    p = GuidanceParams(method="nf")
+    g = _legs(p, 3)
+    assert g.no_progress_steps == 0 and len(calls) == 3
+    g = _legs(p, 4)
+    assert (g.no_progress_steps, g.no_progress_fallbacks) == (1, 1)
+    note = g.last_event.progress_fallback
+    ratio = float(note.split("progress ratio ")[1].split(" ")[0])
+    assert ratio < -0.1 and "over 4 legs" in note and note.endswith("took the sf step")
+    assert note in g.last_event.step.notes
+    wide = calls[-1]
+    assert wide[0] == 2 * p.nf.n_r and wide[1] == pytest.approx(2 * calls[0][1])
+    a, b = g.waypoints[-2], g.waypoints[-1]
+    assert math.dist(a, TARGET) - math.dist(b, TARGET) == pytest.approx(math.cos(math.radians(45.0)), abs=0.03)
+
+
+def test_the_wider_ring_is_taken_first_when_it_makes_progress(monkeypatch):
+    def step(inp, params, variant=None):
+        return _planner_towards(100.0 if params.n_r == 5 else 30.0, 0.2 * params.n_r)(inp, params)
+
+    monkeypatch.setattr(nf, "step", step)
+    g = _legs(GuidanceParams(method="nf"), 4)
+    assert g.no_progress_fallbacks == 1 and g.last_event.progress_fallback.endswith("with a 2x ring")
+    assert math.dist(g.waypoints[-2], g.waypoints[-1]) == pytest.approx(2.0)
+
+
+def test_a_fallback_that_turns_too_sharply_or_is_not_better_is_not_taken(monkeypatch):
+    """sf towards the target: a turn of 100 deg from own course (> max_turn_deg 90) is refused;
+    with max_turn_deg 180 it is taken. A fallback retreating as much is never taken."""
+    monkeypatch.setattr(nf, "step", _planner_towards(100.0))
+    monkeypatch.setattr(sf, "step", _planner_towards(0.0))
+    p = GuidanceParams(method="nf", fallback=("sf",))
+    g = _legs(p, 4)
+    assert (g.no_progress_steps, g.no_progress_fallbacks) == (1, 0)
+    assert g.last_event.progress_fallback.endswith("kept the planner's choice")
+    wide = replace(p, progress=replace(p.progress, max_turn_deg=180.0))
+    g = _legs(wide, 4)
+    assert g.no_progress_fallbacks == 1 and g.last_event.progress_fallback.endswith("took the sf step")
+    monkeypatch.setattr(sf, "step", _planner_towards(-100.0))
+    g = _legs(wide, 4)
+    assert (g.no_progress_steps, g.no_progress_fallbacks) == (1, 0)
+
+
+def test_the_straight_step_is_a_fallback_only_without_risk(monkeypatch):
+    monkeypatch.setattr(nf, "step", _planner_towards(100.0))
+    monkeypatch.setattr(sf, "step", _planner_towards(100.0))
+    p = GuidanceParams(method="nf")
+    p = replace(p, progress=replace(p.progress, max_turn_deg=180.0, wider_factor=1))
+    g = _legs(p, 4)
+    assert g.no_progress_fallbacks == 1
+    assert g.last_event.progress_fallback.endswith("towards the target (no risk)")
+    # a vessel on a collision course (a risk): straight is not asked, the planner's choice is kept
+    g3 = _legs(p, 3)
+    (an, ae), (bn, be) = g3.waypoints[-2], g3.waypoints[-1]
+    un, ue = (bn - an) / math.dist((an, ae), (bn, be)), (be - ae) / math.dist((an, ae), (bn, be))
+    head_on = (Obstacle("h", bn + 4.0 * un, be + 4.0 * ue, -0.2 * un, -0.2 * ue, 1.0),)
+    g = stepwise.plan_next(g3, p, WS, 0.0, OWN, float(g3.path.n_segments - 1), head_on)
+    assert any(e.risk for e in g.last_event.encounters)
+    assert (g.no_progress_steps, g.no_progress_fallbacks) == (1, 0)
+    off = replace(p, progress=replace(p.progress, enabled=False))
+    assert _legs(off, 6).no_progress_steps == 0
+
+
+def test_no_progress_parameters_are_validated_data():
+    with pytest.raises(ParamError, match=r"progress\.window_legs"):
+        from_mapping(GuidanceParams, {"progress": {"window_legs": 0}}, "guidance")
+    with pytest.raises(ParamError, match=r"progress\.max_turn_deg"):
+        from_mapping(GuidanceParams, {"progress": {"max_turn_deg": 200.0}}, "guidance")

@@ -887,6 +887,8 @@ def run_summary(daemon: Daemon, st: LoopState) -> dict[str, Any]:
         "planner_step_mean_us": stats.planner.mean_us,
         "planner_step_max_us": stats.planner.max_us,
         "stuck_fallbacks": 0 if g is None else g.stuck_fallbacks,
+        "no_progress_steps": 0 if g is None else g.no_progress_steps,
+        "no_progress_fallbacks": 0 if g is None else g.no_progress_fallbacks,
         "qp_fallbacks": 0 if g is None else g.qp_fallbacks,
         "replans": stats.replans,
         "stale_events": stats.stale_events,

@@ -41,6 +41,21 @@ the waypoint.
 its onset are remembered (``GuidanceState.duties``) until the other vessel is past and clear, and
 handed to the planners as the encounter's situation and role and ``PlannerInput.onset_courses``.
 
+**No-progress fallback.** A planned leg ``current -> next`` makes progress
+``d(current) - d(next)`` towards the target (``d`` = distance to the target) over its length
+``|next - current|``. Over a window of the last ``ProgressParams.window_legs`` legs (the new one
+included; judged once the window is full), the progress ratio is the summed progress over the summed length
+(1 = straight at the target, 0 = circling, < 0 = retreating). A new leg (not the final one) whose
+window ratio is below ``min_ratio`` is *no progress*: counted (``no_progress_steps``), and for this
+step only the fallback chain is asked in turn, the first alternative whose own leg makes more
+progress than the planner's one and has a leg ratio of at least ``accept_ratio`` is taken
+(``no_progress_fallbacks``, noted in the step's notes and ``PlanEvent.progress_fallback``):
+(1) the method's planner with a ``wider_factor`` x wider ring (``n_r`` and the step time scaled
+together: the same speed), (2) the non-amending planners of ``GuidanceParams.fallback`` (the
+other method; with its own COLREGs rules), (3) ``straight`` (``n_r`` cells at the target), only
+when no encounter is a risk of collision and no duty lasts. If none qualifies the planner's
+choice is kept (counted as detected only).
+
 **Stuck planner fallback.** A planner step is *stuck* when it flags ``stuck`` (a local minimum
 or saddle of the potential, a stagnation point of the flow) or does not move. Then, for this
 step only, the planners of ``GuidanceParams.fallback`` (unset: the method's registered
@@ -79,6 +94,44 @@ METHODS = registry.methods()
 
 
 @dataclass(frozen=True, slots=True)
+class ProgressParams:
+    """No-progress detection and its fallback chain (module docstring, "No-progress fallback")."""
+
+    enabled: bool = field_spec(True, doc="detect legs that make no progress towards the target")
+    window_legs: int = field_spec(
+        4, lo=1, hi=100, doc="legs in the progress window, the new one included (judged once full)"
+    )
+    min_ratio: float = field_spec(
+        0.0,
+        lo=-1.0,
+        hi=1.0,
+        doc="a window whose progress towards the target over its path length is below this is no "
+        "progress (1 = straight at the target, 0 = no net progress, < 0 = retreating)",
+    )
+    accept_ratio: float = field_spec(
+        0.3,
+        lo=-1.0,
+        hi=1.0,
+        doc="a fallback's leg is taken when its own progress ratio is at least this (and more "
+        "progress than the planner's leg)",
+    )
+    wider_factor: int = field_spec(
+        2, lo=1, hi=10, doc="first fallback: the planner with n_r (and the step time) x this; 1 = off"
+    )
+    max_turn_deg: float = field_spec(
+        90.0,
+        lo=0.0,
+        hi=180.0,
+        unit="deg",
+        doc="a fallback's leg may turn at most this far from own course at the waypoint (a sharper "
+        "turn makes a cusp at the C3 join that the vessel cannot follow)",
+    )
+    straight_when_clear: bool = field_spec(
+        True, doc="last fallback: the straight step, only without a risk of collision or a lasting duty"
+    )
+
+
+@dataclass(frozen=True, slots=True)
 class GuidanceParams:
     """Method choice and the parameters of every stage of the stepwise guidance."""
 
@@ -95,6 +148,7 @@ class GuidanceParams:
     sf: sf.StreamFunctionParams = field_spec(sf.StreamFunctionParams(), doc="Table 7.4")
     encounter: EncounterParams = field_spec(EncounterParams(), doc="encounter assessment")
     duties: DutyParams = field_spec(DutyParams(), doc="duties that last until past and clear")
+    progress: ProgressParams = field_spec(ProgressParams(), doc="no-progress detection and fallback")
     path: PathParams = field_spec(PathParams(), doc="Bézier path generation (section 5.3)")
     max_waypoints: int = field_spec(
         2000, lo=2, hi=1_000_000, doc="stop planning after this many waypoints (a bound, not a goal)"
@@ -168,6 +222,8 @@ class PlanEvent:
     used_qp: bool
     qp_fallback: str | None
     stuck_fallback: str | None
+    progress_fallback: str | None = None
+    """Set when the leg was detected as no progress: which fallback was taken, or kept."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -187,6 +243,10 @@ class GuidanceState:
     duties: Mapping[str, Duty] = field(default_factory=dict)
     """Each encounter's role and own course at its onset, until past and clear
     (:func:`~guidance_service.encounters.duties.update_duties`)."""
+    legs: tuple[tuple[float, float], ...] = ()
+    """``(progress_m, length_m)`` of the last planned legs (the no-progress window)."""
+    no_progress_steps: int = 0
+    no_progress_fallbacks: int = 0
 
     @property
     def next_waypoint(self) -> Point:
@@ -317,6 +377,69 @@ def _final_leg(
     return alt if alt.reached else None
 
 
+def _leg(current: Point, nxt: Point, target: Point) -> tuple[float, float]:
+    """``(progress_m, length_m)`` of the leg ``current -> nxt`` towards ``target``."""
+    return math.dist(current, target) - math.dist(nxt, target), math.dist(current, nxt)
+
+
+def progress_ratio(legs: Sequence[tuple[float, float]]) -> float:
+    """Summed progress over summed length of ``legs`` (``(progress_m, length_m)``); 1 without length."""
+    length = sum(b for _, b in legs)
+    return sum(a for a, _ in legs) / length if length > 0.0 else 1.0
+
+
+def _no_progress(
+    step: PlannerStep,
+    inp: PlannerInput,
+    params: GuidanceParams,
+    planner: Registration,
+    planner_params: Any,
+    current: Point,
+    history: Sequence[tuple[float, float]],
+    duty_held: bool,
+) -> tuple[PlannerStep, str | None]:
+    """``step`` or the first fallback that makes progress (module docstring), and the note; the
+    note is ``None`` when the window of ``history`` + ``step``'s leg makes progress."""
+    pp = params.progress
+    target = inp.target
+    if not pp.enabled or step.reached:
+        return step, None
+    own_leg = _leg(current, step.next_waypoint, target)
+    if len(history) + 1 < pp.window_legs or progress_ratio((*history, own_leg)) >= pp.min_ratio:
+        return step, None
+    window = f"progress ratio {progress_ratio((*history, own_leg)):.2f} over {len(history) + 1} legs"
+
+    course = inp.own.course_rad
+    max_turn = math.radians(pp.max_turn_deg)
+
+    def good(alt: PlannerStep) -> bool:
+        if _is_stuck(alt, current):
+            return False
+        a = _leg(current, alt.next_waypoint, target)
+        heading = math.atan2(alt.next_waypoint[1] - current[1], alt.next_waypoint[0] - current[0])
+        turn = abs((heading - course + math.pi) % (2.0 * math.pi) - math.pi)
+        return a[0] > own_leg[0] + 1e-9 and progress_ratio((a,)) >= pp.accept_ratio and turn <= max_turn
+
+    if pp.wider_factor > 1:
+        wide = replace(planner_params, n_r=planner_params.n_r * pp.wider_factor)
+        alt = planner.step(replace(inp, step_dt_s=inp.step_dt_s * pp.wider_factor), wide)
+        if good(alt):
+            note = f"no progress ({window}): took the {planner.label} step with a {pp.wider_factor}x ring"
+            return alt, note
+    risk = any(e.risk for e in inp.encounters) or duty_held
+    for i, name in enumerate(params.fallback_chain):
+        fb = registry.get(name, f"guidance.fallback[{i}]")
+        if fb.amends and (risk or not pp.straight_when_clear):
+            continue
+        alt = fb.step(inp, planner_params if fb.params_key is None else fb.params_of(params))
+        if good(alt):
+            if fb.amends:
+                alt = replace(step, next_waypoint=alt.next_waypoint, reached=alt.reached, stuck=False)
+                return alt, f"no progress ({window}): {fb.label} step towards the target (no risk)"
+            return alt, f"no progress ({window}): took the {fb.label} step"
+    return step, f"no progress ({window}): kept the planner's choice"
+
+
 def plan_next(
     state: GuidanceState,
     params: GuidanceParams,
@@ -363,6 +486,13 @@ def plan_next(
     stuck_note: str | None = None
     if _is_stuck(step, current):
         step, stuck_note = _fallback(step, inp, params, planner, planner_params, current)
+    back = params.progress.window_legs - 1
+    history = state.legs[-back:] if back > 0 else ()
+    step, progress_note = _no_progress(
+        step, inp, params, planner, planner_params, current, history, bool(duties)
+    )
+    if progress_note is not None:
+        step = replace(step, notes=(*step.notes, progress_note))
     final = _final_leg(step, inp, params, current)
     if final is not None:
         step = replace(final, notes=(*final.notes, "short last leg: target taken"))
@@ -374,6 +504,7 @@ def plan_next(
             planner_steps=state.planner_steps + 1,
             stuck_fallbacks=state.stuck_fallbacks + (stuck_note is not None),
             duties=duties,
+            no_progress_steps=state.no_progress_steps + (progress_note is not None),
         )
     prev: BezierCurve | None = state.path.segments[-1] if state.path is not None else None
     seg = plan_segment(prev, current, nxt, params.path)
@@ -387,7 +518,9 @@ def plan_next(
         used_qp=seg.used_qp,
         qp_fallback=seg.fallback_reason,
         stuck_fallback=stuck_note,
+        progress_fallback=progress_note,
     )
+    taken = progress_note is not None and not progress_note.endswith("kept the planner's choice")
     return GuidanceState(
         target=state.target,
         waypoints=(*state.waypoints, nxt),
@@ -400,6 +533,9 @@ def plan_next(
         stuck_fallbacks=state.stuck_fallbacks + (stuck_note is not None),
         last_event=event,
         duties=duties,
+        legs=(*state.legs, _leg(current, nxt, state.target))[-max(params.progress.window_legs, 1) :],
+        no_progress_steps=state.no_progress_steps + (progress_note is not None),
+        no_progress_fallbacks=state.no_progress_fallbacks + taken,
     )
 
 

@@ -83,6 +83,8 @@ def run_summary(run: ScenarioRun) -> dict[str, Any]:
         "planner_step_median_us": _r(run.planner_step_median_us, 1),
         "qp_fallbacks": run.guidance.qp_fallbacks,
         "stuck_fallbacks": run.guidance.stuck_fallbacks,
+        "no_progress_steps": run.guidance.no_progress_steps,
+        "no_progress_fallbacks": run.guidance.no_progress_fallbacks,
         "waypoints": len(run.guidance.waypoints),
     }
 

@@ -248,7 +248,8 @@ def test_retreating_legs_are_detected_once_the_window_is_full_and_the_other_plan
     wide = calls[-1]
     assert wide[0] == 2 * p.nf.n_r and wide[1] == pytest.approx(2 * calls[0][1])
     a, b = g.waypoints[-2], g.waypoints[-1]
-    assert math.dist(a, TARGET) - math.dist(b, TARGET) == pytest.approx(math.cos(math.radians(45.0)), abs=0.03)
+    progress = math.dist(a, TARGET) - math.dist(b, TARGET)
+    assert progress == pytest.approx(math.cos(math.radians(45.0)), abs=0.03)
 
 
 def test_the_wider_ring_is_taken_first_when_it_makes_progress(monkeypatch):

@@ -232,11 +232,12 @@ def test_retreating_legs_are_detected_once_the_window_is_full_and_the_other_plan
     """The planner sails 100 deg off the bearing to the target (ratio cos(100 deg) < 0): the first
     window_legs - 1 legs are not judged; the 4th is, and the sf step (45 deg off: ratio 0.71,
     more progress, a turn of 55 deg) replaces it; the wider ring is tried first (the same planner,
-    n_r and step time doubled together) and rejected (it retreats too)."""
+    n_r and step time doubled together, wider_factor 2) and rejected (it retreats too)."""
     calls: list = []
     monkeypatch.setattr(nf, "step", _planner_towards(100.0, calls=calls))
     monkeypatch.setattr(sf, "step", _planner_towards(45.0))
     p = GuidanceParams(method="nf")
+    p = replace(p, progress=replace(p.progress, wider_factor=2))
     g = _legs(p, 3)
     assert g.no_progress_steps == 0 and len(calls) == 3
     g = _legs(p, 4)
@@ -257,7 +258,9 @@ def test_the_wider_ring_is_taken_first_when_it_makes_progress(monkeypatch):
         return _planner_towards(100.0 if params.n_r == 5 else 30.0, 0.2 * params.n_r)(inp, params)
 
     monkeypatch.setattr(nf, "step", step)
-    g = _legs(GuidanceParams(method="nf"), 4)
+    p = GuidanceParams(method="nf")
+    assert _legs(p, 4).no_progress_fallbacks == 0  # off by default (wider_factor 1)
+    g = _legs(replace(p, progress=replace(p.progress, wider_factor=2)), 4)
     assert g.no_progress_fallbacks == 1 and g.last_event.progress_fallback.endswith("with a 2x ring")
     assert math.dist(g.waypoints[-2], g.waypoints[-1]) == pytest.approx(2.0)
 

@@ -116,7 +116,7 @@ class ProgressParams:
         "progress than the planner's leg)",
     )
     wider_factor: int = field_spec(
-        2, lo=1, hi=10, doc="first fallback: the planner with n_r (and the step time) x this; 1 = off"
+        1, lo=1, hi=10, doc="first fallback: the planner with n_r (and the step time) x this; 1 = off"
     )
     max_turn_deg: float = field_spec(
         90.0,

@@ -168,7 +168,7 @@ class NavigationFunctionParams:
         "controller's yaw-rate limit); 0 = straight run at the step speed (the thesis)",
     )
     turn_weight: float = field_spec(
-        0.03,
+        0.01,
         lo=0.0,
         hi=100.0,
         unit="1/rad",

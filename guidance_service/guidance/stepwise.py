@@ -102,7 +102,7 @@ class ProgressParams:
         4, lo=1, hi=100, doc="legs in the progress window, the new one included (judged once full)"
     )
     min_ratio: float = field_spec(
-        0.0,
+        0.2,
         lo=-1.0,
         hi=1.0,
         doc="a window whose progress towards the target over its path length is below this is no "

@@ -53,10 +53,10 @@ def test_the_suite_has_the_eight_thesis_scenarios():
     assert len(NAMES) == 8
 
 
-#: runs where the duties (docs/behaviour.md, steps 2-3) broke the Table 7.5 claims: not reached,
-#: or the SF path not shorter than the NF path
+#: runs where the duties (docs/behaviour.md, steps 2-3) or the NF's efficiency (step 6) broke the
+#: Table 7.5 claims: not reached, or the SF path not shorter than the NF path
 KNOWN_TABLE_7_5 = {
-    "07_complex": "NF does not arrive in time: it wanders west round ts5 and ts3 (evaluation_known)",
+    "06_crossing": "the NF path (20.09 m) is now shorter than the SF one (21.27 m): NF turn_weight 0.01",
 }
 
 

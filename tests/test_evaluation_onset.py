@@ -127,3 +127,20 @@ def test_an_encounter_from_t0_is_judged_against_the_initial_heading_of_a_vessel_
     assert (res.situation, res.onset_t_s) == ("head_on", 0.0)
     c2 = check(res, "C2")
     assert c2.passed and c2.value == pytest.approx(40.0, abs=0.5)
+
+
+def test_an_encounter_from_t0_is_judged_against_the_initial_course_of_a_vessel_under_way_at_t0():
+    """Basin scale: own ship is under way at 0.2 m/s heading south from t = 0 (the DNV encounter
+    set's start) and turns 40 deg to starboard at t = 2 s, before a full 10 s course window. The
+    reference is its course at t = 0, so the turn counts for C2; one taken at the first full window
+    (t = 10 s, after the turn) would see almost none. Holding course instead fails C2 with ~0 deg."""
+    from guidance_service.evaluation import EvaluationParams
+
+    tg = target("ts1", (-8.0, 0.0), [(0.0, 0.0, 0.2)], 90.0, radius_m=1.5, dt=0.1)
+    p = EvaluationParams()
+    turned = one(own((8.0, 0.0), [(0.0, 180.0, 0.2), (2.0, 220.0, 0.2)], 90.0, dt=0.1), tg, p)
+    assert (turned.situation, turned.onset_t_s) == ("head_on", 0.0)
+    c2 = check(turned, "C2")
+    assert c2.passed and c2.value == pytest.approx(40.0, abs=0.5)
+    held = one(own((8.0, 0.0), [(0.0, 180.0, 0.2)], 90.0, dt=0.1), tg, p)
+    assert not check(held, "C2").passed and check(held, "C2").value == pytest.approx(0.0, abs=0.5)

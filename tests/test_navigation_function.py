@@ -942,6 +942,46 @@ def test_stand_on_acts_on_both_sides_of_the_thresholds(cpa, tcpa, cap, acts):
     assert stand_on_acts(cpa, tcpa, 1.2, 0.25, turn, rate, 1.3, cap, 4.0) is acts
 
 
+@pytest.mark.parametrize(
+    ("cpa", "tcpa", "range_m", "acts"),
+    [
+        # inside the 17(a) window (range <= 2.43 m): act as soon as the CPA is below the clearance,
+        # also earlier than the timing rule (19.146 s) and beyond its cap (19 s)
+        (0.2, 25.0, 2.43, True),
+        (1.19, 40.0, 1.0, True),
+        (1.2, 25.0, 1.0, False),  # the give-way vessel has acted: keep course
+        (0.2, -0.1, 1.0, False),  # past the CPA
+        # beyond it: keep course and speed until the timing rule (17(a)(i)), then act (17(b))
+        (0.2, 25.0, 2.44, False),
+        (0.2, 19.2, 5.0, False),
+        (0.2, 18.9, 5.0, True),
+    ],
+)
+def test_stand_on_acts_readily_inside_the_rule_17a_window_only(cpa, tcpa, range_m, acts):
+    from guidance_service.planners.colregs_filter import stand_on_acts
+
+    turn, rate = math.radians(30.0), math.radians(10.0)
+    assert stand_on_acts(cpa, tcpa, 1.2, 0.25, turn, rate, 1.3, 19.0, 4.0, range_m, 2.43) is acts
+
+
+def test_must_act_scales_the_rule_17a_window_with_the_radius():
+    """The window is ``stand_on.hold_range_factor`` (3: the evaluator's 3000 m over the 1000 m safe
+    distance the standard set's radius stands for) times the obstacle's radius."""
+    from guidance_service.planners.colregs_filter import must_act
+
+    own = own_at(START, math.pi)
+    far = Obstacle("g", START[0] - 2.5, START[1] - 0.1, 0.0, 0.001, 0.81)
+    enc = dataclasses.replace(
+        encounter(own, far, Situation.CROSSING, Role.STAND_ON), cpa_m=0.3, tcpa_s=60.0, distance_m=2.42
+    )
+    cp = ColregsFilterParams()
+    assert cp.stand_on.hold_range_factor == 3.0
+    assert must_act(enc, 0.81, 0.25, cp)  # 2.42 m <= 3 x 0.81 m
+    assert not must_act(dataclasses.replace(enc, distance_m=2.44), 0.81, 0.25, cp)
+    off = dataclasses.replace(cp, stand_on=dataclasses.replace(cp.stand_on, hold_range_factor=0.0))
+    assert not must_act(enc, 0.81, 0.25, off)  # no window: the timing rule (TCPA 60 s) holds it
+
+
 @given(
     st.floats(-math.pi, math.pi),
     st.floats(-3.0, 3.0),

@@ -106,6 +106,14 @@ class StandOnParams:
         unit="",
         doc="Rule 17(b): act when the TCPA is below this times the time the action needs",
     )
+    hold_range_factor: float = field_spec(
+        3.0,
+        lo=0.0,
+        unit="",
+        doc="Rule 17(a) window: beyond this times the obstacle's radius (the evaluator's 3000 m over "
+        "the radius' 1000 m) the stand-on vessel acts only at the latest moment; inside it, as soon as "
+        "the CPA is below the clearance (0: no window, the timing rule everywhere)",
+    )
     band_deg: float = field_spec(
         10.0,
         lo=0.0,
@@ -313,14 +321,22 @@ def stand_on_acts(
     margin: float,
     max_tcpa_s: float,
     lead_s: float = 0.0,
+    range_m: float = math.inf,
+    hold_range_m: float = 0.0,
 ) -> bool:
-    """Rule 17(b) (both planners): the stand-on vessel acts alone when the closest approach is
-    below ``clearance_m`` and no farther ahead than ``margin`` times the time its action needs,
-    ``lead_s`` (the planner's step: a waypoint chosen now is sailed over the next leg) plus
-    :func:`stand_on_act_time_s` at its present speed, and at most ``max_tcpa_s``: not earlier
-    (17(a)(i), keep course and speed while the give-way vessel may still act) and not at the
-    last moment (17(b))."""
-    if not (cpa_m < clearance_m and 0.0 <= tcpa_s <= max_tcpa_s):
+    """Rules 17(a)(ii), 17(b) (both planners): whether the stand-on vessel acts alone. Never while
+    the closest approach is at or above ``clearance_m`` or behind. Inside the 17(a) window
+    (``range_m <= hold_range_m``, the present centre distance) it acts as soon as the give-way
+    vessel has evidently not acted (the CPA still below the clearance; 17(a)(ii)). Beyond it
+    (17(a)(i), keep course and speed) only when the closest approach is no farther ahead than
+    ``margin`` times the time its action needs, ``lead_s`` (the planner's step: a waypoint chosen
+    now is sailed over the next leg) plus :func:`stand_on_act_time_s` at its present speed, and
+    at most ``max_tcpa_s``: the latest moment the action still keeps the clearance (17(b))."""
+    if not (cpa_m < clearance_m and tcpa_s >= 0.0):
+        return False
+    if range_m <= hold_range_m:
+        return True
+    if tcpa_s > max_tcpa_s:
         return False
     need = lead_s + stand_on_act_time_s(cpa_m, clearance_m, speed_mps, turn_rad, turn_rate_rps)
     return tcpa_s <= margin * need
@@ -347,7 +363,8 @@ def must_act(
     enc: Encounter, radius_m: float, speed_mps: float, params: ColregsFilterParams, lead_s: float = 0.0
 ) -> bool:
     """:func:`stand_on_acts` with the decision module's parameters: clearance
-    ``min(safety_cpa_m, stand_on_clearance_factor * radius_m)``."""
+    ``min(safety_cpa_m, stand_on_clearance_factor * radius_m)``, the 17(a) window
+    ``stand_on.hold_range_factor * radius_m`` about the encounter's range."""
     return stand_on_acts(
         enc.cpa_m,
         enc.tcpa_s,
@@ -358,6 +375,8 @@ def must_act(
         params.stand_on.act_margin,
         params.stand_on.act_tcpa_s,
         lead_s,
+        enc.distance_m,
+        params.stand_on.hold_range_factor * radius_m,
     )
 
 

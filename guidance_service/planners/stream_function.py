@@ -753,6 +753,8 @@ def _apply_rules(
                 margin,
                 so_tcpa,
                 inp.step_dt_s,
+                enc.distance_m,
+                params.stand_on.hold_range_factor * state[4],
             ):
                 # Rule 17(b): no turn to port for a vessel on the port side (17(c)), then, when
                 # overtaken, out of the other's track (colregs_filter.turn_away); each rule is

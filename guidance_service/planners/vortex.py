@@ -155,6 +155,8 @@ def stand_on_acts_radius(
         params.stand_on.act_margin,
         params.stand_on.act_tcpa_s,
         lead_s,
+        encounter.distance_m,
+        params.stand_on.hold_range_factor * radius_m,
     )
 
 
@@ -274,6 +276,7 @@ def choice_list(
     turn = math.radians(params.stand_on.turn_deg)
     turn_rate = math.radians(params.stand_on.turn_rate_deg_s)
     margin = params.stand_on.act_margin
+    hold = params.stand_on.hold_range_factor
     gain, vmin, vmax = params.vortex_gain, params.vortex_min, params.vortex_max
     tn, te = target
     on, oe = own.north_m, own.east_m
@@ -300,7 +303,17 @@ def choice_list(
         cpa = enc.cpa_m
         is_stand_on = role == stand_on or sit == overtaken
         if is_stand_on and not _stand_on_acts(
-            cpa, enc.tcpa_s, so_cpa * a, own_speed, turn, turn_rate, margin, so_tcpa, lead_s
+            cpa,
+            enc.tcpa_s,
+            so_cpa * a,
+            own_speed,
+            turn,
+            turn_rate,
+            margin,
+            so_tcpa,
+            lead_s,
+            enc.distance_m,
+            hold * r,
         ):  # stand_on_acts_radius
             out.append((0.0, "Rule 17(a): stand on"))
             continue

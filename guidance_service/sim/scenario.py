@@ -13,6 +13,7 @@
     heading_deg = 180.0           # clockwise from north
     target_m = [-8.0, 0.0]
     speed_mps = 0.2
+    initial_speed_mps = 0.0       # optional: surge speed at t = 0 (0 = at rest)
     [[obstacles]]
     id = "ts1"
     position_m = [-2.0, 0.3]
@@ -44,12 +45,20 @@ from guidance_service.world import Obstacle, Workspace
 
 @dataclass(frozen=True, slots=True)
 class OwnSpec:
-    """Own ship's start, target and desired path speed."""
+    """Own ship's start, target, desired path speed and surge speed at t = 0.
+
+    ``initial_speed_mps`` 0 starts at rest (the thesis' basin runs); the DNV encounter set and
+    the random set start own ship underway at its service speed (``speed_mps``), on its heading
+    (and without the controller's start ramp, ``ControllerParams.start_ramp_s``).
+    """
 
     start_m: tuple[float, float] = field_spec((8.0, 0.0), length=2, unit="m", doc="north, east")
     heading_deg: float = field_spec(180.0, lo=-360.0, hi=360.0, unit="deg", doc="clockwise from north")
     target_m: tuple[float, float] = field_spec((-8.0, 0.0), length=2, unit="m", doc="north, east")
     speed_mps: float = field_spec(0.2, lo=0.0, hi=5.0, lo_open=True, unit="m/s", doc="path speed")
+    initial_speed_mps: float = field_spec(
+        0.0, lo=0.0, hi=5.0, unit="m/s", doc="surge speed u at t = 0 (0 = at rest)"
+    )
 
     @property
     def heading_rad(self) -> float:

@@ -148,6 +148,8 @@ def run_scenario(
     gp = guidance_params_for(scenario, method, guidance)
     fp = follow if follow is not None else FollowParams()
     ctrl = replace(fp.control, speed_mps=scenario.own.speed_mps)
+    if scenario.own.initial_speed_mps > 0.0:  # already under way: no start ramp from rest
+        ctrl = replace(ctrl, start_ramp_s=0.0)
     model = CSE1_MODEL
     allocator = QpAllocator()
     ws = scenario.workspace
@@ -156,7 +158,8 @@ def run_scenario(
     radii = np.array([o.radius_m for o in obstacles0])
 
     start = scenario.own.start_m
-    state = VesselState(start[0], start[1], scenario.own.heading_rad, 0.0, 0.0, 0.0)
+    own0 = scenario.own
+    state = VesselState(start[0], start[1], own0.heading_rad, own0.initial_speed_mps, 0.0, 0.0)
     gstate = stepwise.start(start, scenario.own.target_m)
     sigma = 0.0
     dt = fp.dt_s

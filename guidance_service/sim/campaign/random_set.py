@@ -18,7 +18,8 @@ on the basin scale of :mod:`guidance_service.sim.campaign.standard_set`:
   targets' starts and keeps ``r + MARGIN_M`` from own start and from the target point, also while
   own ship would arrive there (t in [T_arr, T_arr + ``ARRIVAL_WINDOW_S``], T_arr = straight
   distance / u_o): no target parked on the goal. Otherwise the target is drawn again (at most
-  ``MAX_TRIES``). Own ship's course at t = 0 is its heading (it starts at rest).
+  ``MAX_TRIES``). Own ship's course at t = 0 is its heading; it starts underway at u_o
+  (``initial_speed_mps``).
 """
 
 from __future__ import annotations
@@ -154,7 +155,7 @@ def random_scenario(rng: np.random.Generator, index: int, seed: int) -> Scenario
         name=f"random_{seed}_{index:04d}_{slug}",
         duration_s=DURATION_S,
         workspace=ws,
-        own=OwnSpec(OWN_START_M, heading, OWN_TARGET_M, u_o),
+        own=OwnSpec(OWN_START_M, heading, OWN_TARGET_M, u_o, initial_speed_mps=u_o),
         obstacles=tuple(obstacles),
         description=f"Random set (seed {seed}), scenario {index}: {', '.join(kinds)}; own speed {u_o} m/s.",
         source=f"random:{seed}:{index}",

@@ -136,6 +136,7 @@ def map_situation(number: int, input_situation: Mapping[str, Any], generated: Ma
             "heading_deg": float(own["initial"].get("heading", 0.0)),
             "target_m": list(OWN_TARGET_M),
             "speed_mps": OWN_SPEED_MPS,
+            "initial_speed_mps": OWN_SPEED_MPS,
         },
         "obstacles": obstacles,
     }

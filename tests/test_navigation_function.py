@@ -504,8 +504,14 @@ def test_stand_on_acts_when_cpa_is_unsafe_but_never_turns_to_port_for_a_port_ves
     assert cross((-1.0, 0.0), sub(res.next_waypoint, START)) >= 0.0  # not to port of the course
     r = np.arange(-5, 6) * 0.2
     dn, de = (x.ravel() for x in np.meshgrid(r, r, indexing="ij"))
-    mask = colregs_filter(START, dn, de, own, (enc,), {"g": obs[0]}, 5.0, ColregsFilterParams()).mask
+    cp = ColregsFilterParams()
+    plain = dataclasses.replace(cp, stand_on=dataclasses.replace(cp.stand_on, crossing_turn=False))
+    mask = colregs_filter(START, dn, de, own, (enc,), {"g": obs[0]}, 5.0, plain).mask
     assert mask.sum() == 66 and np.all(de[mask] <= 0.0)  # every port-turn candidate is removed
+    # with the substantial starboard alteration: only headings >= 30 deg to starboard of south,
+    # i.e. west of the line de = -tan(30 deg) |dn| through the origin (heading south: dn < 0)
+    turned = colregs_filter(START, dn, de, own, (enc,), {"g": obs[0]}, 5.0, cp).mask
+    assert np.array_equal(turned, mask & (-de >= math.sin(math.radians(30.0)) * np.hypot(dn, de) - 1e-9))
 
 
 def test_rule_17c_also_holds_for_a_vessel_fine_on_the_port_bow():
@@ -1031,6 +1037,40 @@ def test_overtaken_stand_on_moves_out_of_the_track_to_starboard(method):
     d = sub(res.next_waypoint, START)
     turn = wrap_pi(math.atan2(d[1], d[0]) - math.pi)  # + = starboard (west when heading south)
     assert turn >= math.radians(turn_deg) - 1e-9, res.notes  # off its course = off own course here
+
+
+@pytest.mark.parametrize("method", ["nf", "sf"])
+def test_crossing_stand_on_acts_with_a_substantial_starboard_alteration(method):
+    """A give-way vessel on the port bow that does not act (CPA 0, inside the Rule 17(a) window):
+    the stand-on own ship turns at least ``stand_on.turn_deg`` to starboard of its course (Rule
+    17(b), readily apparent), the rule removing candidates; with ``crossing_turn`` off only the
+    17(c) rule (no port turn) holds."""
+    own = own_at(START, math.pi)  # heading south: starboard is west (east < 0)
+    g = Obstacle("g", START[0] - 2.0, START[1] + 2.0, 0.0, -0.2, 0.81)  # 2.8 m off the port bow, going west
+    enc = encounter(own, g, Situation.CROSSING, Role.STAND_ON)
+    assert enc.relative_bearing_rad < 0.0 and enc.cpa_m < 0.3 and enc.distance_m < 3.0 * 0.81 * 1.2
+    target = (-8.0, 2.0)  # to port of the course: the unconstrained step would turn to port
+    inp = PlannerInput(WS, own, START, target, (g,), (enc,), 0.0, 5.0)
+
+    def turn_of(crossing_turn: bool) -> tuple[float, tuple[str, ...]]:
+        if method == "nf":
+            so = dataclasses.replace(P.colregs.stand_on, crossing_turn=crossing_turn)
+            prm = dataclasses.replace(P, colregs=dataclasses.replace(P.colregs, stand_on=so))
+            res = step(inp, prm, Variant.COLREGS)
+        else:
+            sp = sf.StreamFunctionParams()
+            so = dataclasses.replace(sp.stand_on, crossing_turn=crossing_turn)
+            sp = dataclasses.replace(sp, stand_on=so)
+            res = sf.step(inp, sp, Variant.COLREGS)
+        d = sub(res.next_waypoint, START)
+        return wrap_pi(math.atan2(d[1], d[0]) - math.pi), res.notes  # + = starboard
+
+    turn, notes = turn_of(True)
+    assert turn >= math.radians(P.colregs.stand_on.turn_deg) - 1e-9, notes
+    assert any("Rule 17(b) substantial starboard alteration removed" in n for n in notes), notes
+    plain, notes = turn_of(False)
+    assert not any("substantial starboard" in n for n in notes)
+    assert plain >= -1e-9  # 17(c): never to port
 
 
 def test_renamed_stand_on_keys_fail_naming_the_new_key():

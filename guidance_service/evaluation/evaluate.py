@@ -155,7 +155,7 @@ def evaluate(
             )
             continue
         assert k_on is not None
-        k_ref = k_on if k_on < om.k_underway or om.k_underway == 0 else max(k_on, k_full)
+        k_ref = k_on if k_on < max(om.k_underway, 1) else max(k_on, k_full)
         k_cpa = k_on + int(np.argmin(rel.distance_m[k_on:]))
         k_ref = min(k_ref, k_cpa)
         k_pc = past_and_clear_index(rel, k_cpa, p)

@@ -9,9 +9,9 @@ CPA and the moment it is past and clear.
   the initial course of the run. Before own ship is under way (k_u) its course is its heading
   and its speed its median speed (geometry.motion: a vessel about to get under way), so an
   encounter that exists from t = 0 is judged against the initial heading: k_ref = k_on when
-  k_on < k_u, or when own ship is under way from t = 0 (k_u = 0: its course at the onset is the
-  mean of its motion since t = 0, the heading it started on at t = 0; a later full window would
-  already hold the manoeuvre), else max(k_on, k_window), k_window the first sample with a full
+  k_on < max(k_u, 1) - also for own ship under way from t = 0 (k_u = 0) with the encounter at
+  t = 0, judged against its course at t = 0 (a full window later would already hold the
+  manoeuvre) - else max(k_on, k_window), k_window the first sample with a full
   ``course_window_s`` of history (before it the windowed course is not a mean over the window).
 * **Entry criteria** at k_on (Woerner et al. 2019; NTNU colav-simulator ``evaluator.yaml``):
   overtaking |alpha| >= 112.5 deg, |beta| < 45 deg, u_OS > u_TS; overtaken the mirror image;

@@ -375,7 +375,7 @@ def warm_up() -> None:
 #: :func:`colregs_rules` event codes: the two notes, then the rules (their names in
 #: ``navigation_function._RULE_NAMES``)
 (ACTS, SUSPENDED, R14_LOS, R15_LOS, R15_BOW, R13_BOW, R13_LOS, R17C_PORT, R17A_CONE, R17B_AWAY, R8D_ONSET,
- R8B_SUBST) = range(12)  # fmt: skip
+ R8B_SUBST, R17B_STBD) = range(13)  # fmt: skip
 
 
 @_jit
@@ -404,18 +404,19 @@ def colregs_rules(
     encounters as rows of ``enc`` (kind: 0 head-on, 1 crossing give-way, 2 overtaking, 3
     stand-on, 4 no rule; TCPA, distance, CPA, relative bearing, the obstacle's row in
     ``values``, the ``(N, 5)`` ObstacleArrays table; for a stand-on row the Rule 17(b) decision
-    made by ``colregs_filter.stand_on_acts`` (0 stand on, 1 act, 2 act and turn away) and the
-    turn-away direction, the side times the other's unit course; the cosine and sine of own course
-    at the onset of the encounter's duty, ``nan`` without one: then the head-on and crossing give-way
-    rows also keep no candidate to port of it (``R8D_ONSET``) and the stand-on cone is about it while
-    own course is within ``acos(cos_band)`` of it; the give-way alteration still required from
-    it, ``R8B_SUBST``: at least that angle to starboard, ``< 0``: its magnitude to either side, 0:
-    none), applied most urgent first (a stable sort on
-    the same keys), each rule that would empty ``allowed`` skipped. ``allowed`` is narrowed in
-    place; returns the number kept and the events ``(encounter row, code, value)`` that make
-    notes (``value``: candidates removed, or -1 when skipped), in order, and their count. The
-    same arithmetic element by element; ``math.hypot`` (speed, line-of-sight length) is libm's
-    here, Python's there (equal or 1 ulp apart)."""
+    made by ``colregs_filter.stand_on_acts`` (0 stand on, 1 act, 2 act and turn away from the
+    other's track, 3 act and turn to starboard of the onset course) and the turn-away direction,
+    the side times the other's unit course (3: the onset course's unit vector); the cosine and
+    sine of own course at the onset of the encounter's duty, ``nan`` without one: then the head-on
+    and crossing give-way rows also keep no candidate to port of it (``R8D_ONSET``) and the stand-on
+    cone is about it while own course is within ``acos(cos_band)`` of it; the give-way alteration
+    still required from it, ``R8B_SUBST``: at least that angle to starboard, ``< 0``: its magnitude
+    to either side, 0: none), applied most urgent first (a stable sort on the same keys), each rule
+    that would empty ``allowed`` skipped. ``allowed`` is narrowed in place; returns the number kept
+    and the events ``(encounter row, code, value)`` that make notes (``value``: candidates removed,
+    or -1 when skipped), in order, and their count. The same arithmetic element by element;
+    ``math.hypot`` (speed, line-of-sight length) is libm's here, Python's there (equal or 1 ulp
+    apart)."""
     n = index.shape[0]
     k = enc.shape[0]
     kept = 0
@@ -518,7 +519,10 @@ def colregs_rules(
                 if enc[i, 4] < 0.0:
                     plan[0] = R17C_PORT
                     np_ = 1
-                if enc[i, 6] > 1.0:
+                if enc[i, 6] > 2.0:
+                    plan[np_] = R17B_STBD
+                    np_ += 1
+                elif enc[i, 6] > 1.0:
                     plan[np_] = R17B_AWAY
                     np_ += 1
             elif giving_way:
@@ -565,7 +569,7 @@ def colregs_rules(
                         along = un * (rn0 + s * dn) + ue * (re0 + s * de) - s * speed * horizon
                         removed = along > 0.0
                     rule[r] = not removed
-            elif code == R17B_AWAY:  # colregs_filter.turn_away, the side folded into (wn, we)
+            elif code == R17B_AWAY or code == R17B_STBD:  # noqa: SIM109 (numba): colregs_filter.turn_away
                 wn = enc[i, 7]
                 we = enc[i, 8]
                 for r in range(n):

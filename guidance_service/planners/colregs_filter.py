@@ -114,6 +114,11 @@ class StandOnParams:
         "the radius' 1000 m) the stand-on vessel acts only at the latest moment; inside it, as soon as "
         "the CPA is below the clearance (0: no window, the timing rule everywhere)",
     )
+    crossing_turn: bool = field_spec(
+        True,
+        doc="Rule 17(b) in a crossing: the action is a turn at least turn_deg to starboard of the onset "
+        "course (of own course without a duty)",
+    )
     band_deg: float = field_spec(
         10.0,
         lo=0.0,

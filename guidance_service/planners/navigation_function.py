@@ -887,6 +887,7 @@ _RULE_NAMES = {
     _nfk.R17B_AWAY: "Rule 17(b) turn away from its track",
     _nfk.R8D_ONSET: "Rule 8(d) no port of the onset course until past and clear",
     _nfk.R8B_SUBST: "Rule 8(b) substantial alteration from the onset course",
+    _nfk.R17B_STBD: "Rule 17(b) substantial starboard alteration",
 }
 
 
@@ -991,6 +992,9 @@ def _colregs_compiled(
                         if sit is Situation.OVERTAKEN and speed >= min_speed:
                             side = turn_away_side(pc[0], pc[1], st.tolist(), speed)
                             act, wn, we = 2.0, side * (st[2] / speed), side * (st[3] / speed)
+                        elif sit is Situation.CROSSING and cp.stand_on.crossing_turn:  # starboard, onset
+                            ref = course if onset != onset else onset
+                            act, wn, we = 3.0, math.cos(ref), math.sin(ref)
                 oc, os_ = (nan, nan) if onset != onset else (math.cos(onset), math.sin(onset))
                 row = (
                     kind,

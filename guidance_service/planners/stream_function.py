@@ -766,6 +766,9 @@ def _apply_rules(
                     side = turn_away_side(origin_n, origin_e, state, speed)
                     away = turn_away(state[2] / speed, state[3] / speed, side, sin_turn, dn, de)
                     acts.append(("Rule 17(b) turn away from its track", away))
+                elif sit is crossing and params.stand_on.crossing_turn:  # starboard of the onset course
+                    stbd = turn_away(math.cos(ref), math.sin(ref), 1.0, sin_turn, dn, de)
+                    acts.append(("Rule 17(b) substantial starboard alteration", stbd))
                 for name, rule in acts:
                     nar.apply(enc.obstacle_id, name, nar.rejected_by(rule))
                 continue

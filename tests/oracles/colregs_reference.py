@@ -260,6 +260,9 @@ def colregs_filter_bits(
                 if sit is _OVERTAKEN and speed >= min_speed:  # out of the overtaking vessel's track
                     plan.append((oid, "Rule 17(b) turn away from its track", _AWAY, len(aways)))
                     aways.append((o_vn / speed, o_ve / speed, turn_away_side(o_n0, o_e0, other, speed)))
+                elif sit is _CROSSING and params.stand_on.crossing_turn:  # starboard of the onset course
+                    plan.append((oid, "Rule 17(b) substantial starboard alteration", _AWAY, len(aways)))
+                    aways.append((math.cos(refs[ref]), math.sin(refs[ref]), 1.0))
                 continue
             if giving_way is None:
                 safety = params.safety_cpa_m

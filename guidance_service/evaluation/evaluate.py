@@ -155,7 +155,7 @@ def evaluate(
             )
             continue
         assert k_on is not None
-        k_ref = k_on if k_on < om.k_underway else max(k_on, k_full)
+        k_ref = k_on if k_on < max(om.k_underway, 1) else max(k_on, k_full)
         k_from = max(k_on, om.k_underway)  # the CPA of the pass, once own ship is under way
         k_cpa = k_from + int(np.argmin(rel.distance_m[k_from:]))
         k_ref = min(k_ref, k_cpa)

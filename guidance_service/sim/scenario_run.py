@@ -170,13 +170,16 @@ def run_scenario(
     steering = SteeringParams()
     model = Cse1Model(profile.model)
     allocator = QpAllocator(profile.thrusters)
+    if scenario.own.initial_speed_mps > 0.0:  # already under way: no start ramp from rest
+        ctrl = replace(ctrl, start_ramp_s=0.0)
     ws = scenario.workspace
     obstacles0 = scenario.obstacles_at(0.0)
     n_obs = len(obstacles0)
     radii = np.array([o.radius_m for o in obstacles0])
 
     start = scenario.own.start_m
-    state = VesselState(start[0], start[1], scenario.own.heading_rad, 0.0, 0.0, 0.0)
+    own0 = scenario.own
+    state = VesselState(start[0], start[1], own0.heading_rad, own0.initial_speed_mps, 0.0, 0.0)
     gstate = stepwise.start(start, scenario.own.target_m)
     sigma = 0.0
     dt = fp.dt_s

@@ -75,6 +75,17 @@ clamped: ``v_s = 0`` and ``s_dot = 0`` (``omega = 0``), and the law reduces to p
 ``eta_d(s_end)``: ``alpha1 = -K1 z1``, ``V2_dot = -z1^T K1 z1 - z2^T (K2 + D) z2``. Reaching an
 integer joint between segments needs nothing special since the Path is C3 there.
 
+Disturbance estimate (not in the thesis; off unless ``disturbance_estimate``). A current or wind
+and a plant unlike the model act, to the controller, as an unknown force ``b`` in NED (yaw:
+moment): ``M nu_dot + C(nu) nu + D nu = tau + R(psi)^T b``. With the estimate ``b_hat`` the law is
+``tau = (6.13) - R^T b_hat`` and the update ``b_hat_dot = Gamma R z2`` (``Gamma`` diagonal > 0);
+for ``V3 = V2 + 1/2 b~^T Gamma^-1 b~``, ``b~ = b - b_hat`` and a constant ``b``,
+``V3_dot = -z1^T K1 z1 - mu (eta_d^s^T R z1)^2/|eta_d^s| - z2^T (K2 + D) z2 <= 0`` (the ``z2^T R^T b~``
+term cancels), so the errors stay bounded and, by Barbalat, ``z1, z2 -> 0``: integral action that
+removes the steady-state offset. The caller integrates ``b_hat`` (forward Euler) and clips each
+component to ``+-disturbance_max`` (a box projection, which does not increase ``V3`` while the
+true ``b`` lies inside the box); docs/environment.md.
+
 Everything is plain floats: one :func:`control_law` call is a few microseconds.
 """
 
@@ -132,6 +143,8 @@ class ControlOutput:
     """``1/2 z1^T z1`` (6.5)."""
     V2: float
     """``V1 + 1/2 z2^T M z2`` (6.13)."""
+    bias_dot: Vec3 = (0.0, 0.0, 0.0)
+    """``b_hat_dot = Gamma R z2`` of the disturbance estimate (zero when it is off)."""
 
 
 def assign_speed(
@@ -202,11 +215,14 @@ def control_law(
     sample: PathSample,
     speed: SpeedAssignment,
     params: ControllerParams,
+    bias: Vec3 | None = None,
 ) -> ControlOutput:
     """Control law (6.13) with the update law (6.10) and the exact ``alpha1_dot`` (module docstring).
 
     ``eta = (x, y, psi)`` in NED and ``nu = (u, v, r)`` in BODY (4.3); ``sample`` is
     ``eta_d(s)`` with its s-derivatives at the current ``s``; ``speed`` is ``v_s`` there.
+    ``bias`` is the disturbance estimate ``b_hat`` (NED force, N; yaw moment, N m), used only with
+    ``params.disturbance_estimate``.
     """
     x, y, psi = eta
     u, v, r = nu
@@ -272,6 +288,26 @@ def control_law(
 
     V1 = 0.5 * (z1x * z1x + z1y * z1y + z1p * z1p)
     V2 = V1 + 0.5 * (m11 * z2x * z2x + m22 * z2y * z2y + 2.0 * m23 * z2y * z2p + m33 * z2p * z2p)
+    if params.disturbance_estimate:
+        bn, be, bp = bias if bias is not None else (0.0, 0.0, 0.0)
+        X -= c * bn + s * be  # tau - R^T b_hat
+        Y -= -s * bn + c * be
+        N -= bp
+        gn, ge, gp = params.disturbance_gain
+        bias_dot = (gn * (c * z2x - s * z2y), ge * (s * z2x + c * z2y), gp * z2p)  # Gamma R z2
+        return ControlOutput(
+            (X, Y, N),
+            sd,
+            (z1x, z1y, z1p),
+            (z2x, z2y, z2p),
+            omega,
+            (a1x, a1y, a1p),
+            (a1dx, a1dy, a1dp),
+            v_s,
+            V1,
+            V2,
+            bias_dot,
+        )
     return ControlOutput(
         (X, Y, N),
         sd,

@@ -101,6 +101,29 @@ class ControllerParams:
         doc="path speed limited to max_yaw_rate_rps / |curvature| so psi_d turns no faster (0: off)",
     )
 
+    disturbance_estimate: bool = field_spec(
+        False,
+        doc="estimate a constant NED disturbance force and cancel it (integral action, docs/environment.md)",
+    )
+    disturbance_gain: tuple[float, float, float] = field_spec(
+        (3.0, 5.0, 1.5),
+        lo=0.0,
+        lo_open=True,
+        hi=1000.0,
+        length=3,
+        unit="kg/s^2, kg/s^2, kg m^2/s^2",
+        doc="Gamma of b_hat_dot = Gamma R z2 (north, east, yaw): about 10 s to settle with the defaults",
+    )
+    disturbance_max: tuple[float, float, float] = field_spec(
+        (1.0, 1.0, 0.5),
+        lo=0.0,
+        lo_open=True,
+        hi=1e4,
+        length=3,
+        unit="N, N, N m",
+        doc="box the estimate b_hat is kept in (north force, east force, yaw moment)",
+    )
+
     def validate(self) -> None:
         if self.end_speed_mps > self.speed_mps:
             raise ParamError(

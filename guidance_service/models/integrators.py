@@ -5,6 +5,11 @@
 wrapped once, after it, with :func:`guidance_service.frames.wrap_pi`. The step is written
 out in plain floats (no numpy, one model call per stage) because it runs once per
 simulator tick.
+
+:func:`rk4_step_env` is the same step of the relative-velocity model in a current and wind
+(:mod:`guidance_service.models.environment`), the :class:`~guidance_service.models.environment.Flow`
+held over the step; with a calm ``Flow`` it returns exactly (bit for bit) what :func:`rk4_step`
+returns. Still-water callers keep :func:`rk4_step`, the hot path.
 """
 
 from __future__ import annotations
@@ -14,6 +19,7 @@ from collections.abc import Callable
 
 from guidance_service.frames import body_to_ned, wrap_pi
 from guidance_service.models.cse1 import Cse1Model, VesselState
+from guidance_service.models.environment import Flow, wind_load
 
 Vec3 = tuple[float, float, float]
 
@@ -86,6 +92,72 @@ def rk4_step(model: Cse1Model, state: VesselState, tau: Vec3, dt_s: float) -> Ve
     ):
         raise ValueError(
             f"rk4_step produced a non-finite state (tau={tau!r}, dt_s={dt_s!r}, state={state!r})"
+        )
+    return VesselState(xn, yn, wrap_pi(pn), un, vn, rn)
+
+
+def _env_derivative(
+    model: Cse1Model, flow: Flow, p: float, u: float, v: float, r: float, X: float, Y: float, N: float
+) -> tuple[float, float, float, float, float]:
+    """``(x_dot, y_dot, u_dot, v_dot, r_dot)`` of the relative-velocity model (environment docstring)."""
+    c = math.cos(p)
+    s = math.sin(p)
+    cn, ce = flow.current_north_mps, flow.current_east_mps
+    uc = c * cn + s * ce
+    vc = -s * cn + c * ce
+    xw, yw, nw = wind_load(model.params, u, v, p, flow)
+    au, av, ar = model.acceleration(u - uc, v - vc, r, X + xw, Y + yw, N + nw)
+    xd, yd = body_to_ned(u, v, p)
+    return xd, yd, au + r * vc, av - r * uc, ar
+
+
+def rk4_step_env(model: Cse1Model, state: VesselState, tau: Vec3, dt_s: float, flow: Flow) -> VesselState:
+    """One RK4 step of ``M nu_r_dot + C(nu_r) nu_r + D nu_r = tau + tau_wind``, ``eta_dot = R nu``.
+
+    ``tau`` and ``flow`` are held over the step; errors as :func:`rk4_step`.
+    """
+    if not dt_s > 0.0:
+        raise ValueError(f"dt_s must be positive, got {dt_s!r}")
+    X, Y, N = tau
+    if not (_isfinite(X) and _isfinite(Y) and _isfinite(N)):
+        raise ValueError(f"rk4_step_env: non-finite tau {tau!r}")
+    h2 = 0.5 * dt_s
+    x0 = state.north_m
+    y0 = state.east_m
+    p0 = state.heading_rad
+    u0 = state.surge_mps
+    v0 = state.sway_mps
+    r0 = state.yaw_rate_rps
+    ax1, ay1, au1, av1, ar1 = _env_derivative(model, flow, p0, u0, v0, r0, X, Y, N)
+    r2 = r0 + h2 * ar1
+    ax2, ay2, au2, av2, ar2 = _env_derivative(
+        model, flow, p0 + h2 * r0, u0 + h2 * au1, v0 + h2 * av1, r2, X, Y, N
+    )
+    r3 = r0 + h2 * ar2
+    ax3, ay3, au3, av3, ar3 = _env_derivative(
+        model, flow, p0 + h2 * r2, u0 + h2 * au2, v0 + h2 * av2, r3, X, Y, N
+    )
+    r4 = r0 + dt_s * ar3
+    ax4, ay4, au4, av4, ar4 = _env_derivative(
+        model, flow, p0 + dt_s * r3, u0 + dt_s * au3, v0 + dt_s * av3, r4, X, Y, N
+    )
+    h6 = dt_s / 6.0
+    xn = x0 + h6 * (ax1 + 2.0 * (ax2 + ax3) + ax4)
+    yn = y0 + h6 * (ay1 + 2.0 * (ay2 + ay3) + ay4)
+    pn = p0 + h6 * (r0 + 2.0 * (r2 + r3) + r4)
+    un = u0 + h6 * (au1 + 2.0 * (au2 + au3) + au4)
+    vn = v0 + h6 * (av1 + 2.0 * (av2 + av3) + av4)
+    rn = r0 + h6 * (ar1 + 2.0 * (ar2 + ar3) + ar4)
+    if not (
+        _isfinite(xn)
+        and _isfinite(yn)
+        and _isfinite(pn)
+        and _isfinite(un)
+        and _isfinite(vn)
+        and _isfinite(rn)
+    ):
+        raise ValueError(
+            f"rk4_step_env produced a non-finite state (tau={tau!r}, dt_s={dt_s!r}, state={state!r})"
         )
     return VesselState(xn, yn, wrap_pi(pn), un, vn, rn)
 

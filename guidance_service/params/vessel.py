@@ -30,6 +30,22 @@ class VesselParams:
     Y_r: float = field_spec(-7.25, unit="kg m/s", doc="sway damping due to yaw rate")
     N_v: float = field_spec(0.0, unit="kg m/s", doc="yaw damping due to sway")
     N_r: float = field_spec(-1.9, hi=0.0, unit="kg m^2/s", doc="linear yaw damping")
+    # wind load (guidance_service.models.environment.wind_load); CSE1-sized estimates, not measured:
+    # length 1.255 m, beam 0.29 m, about 0.1 m freeboard plus the low deckhouse (docs/environment.md)
+    length_oa_m: float = field_spec(
+        1.255, lo=0.0, lo_open=True, hi=1000.0, unit="m", doc="L_oa, wind moment arm"
+    )
+    wind_area_frontal_m2: float = field_spec(
+        0.04, lo=0.0, hi=1e5, unit="m^2", doc="A_Fw, frontal projected area above the waterline"
+    )
+    wind_area_lateral_m2: float = field_spec(
+        0.15, lo=0.0, hi=1e6, unit="m^2", doc="A_Lw, lateral projected area above the waterline"
+    )
+    wind_cx: float = field_spec(
+        0.7, lo=0.0, hi=2.0, doc="c_x of C_X = -c_x cos(gamma_rw), Fossen (2021) 10.1"
+    )
+    wind_cy: float = field_spec(0.8, lo=0.0, hi=2.0, doc="c_y of C_Y = c_y sin(gamma_rw)")
+    wind_cn: float = field_spec(0.1, lo=0.0, hi=1.0, doc="c_n of C_N = c_n sin(2 gamma_rw)")
 
 
 @dataclass(frozen=True, slots=True)

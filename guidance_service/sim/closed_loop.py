@@ -13,6 +13,13 @@ One control step (:func:`closed_loop_step`), at the current time ``t`` with the 
    (``s <- clamp(s + s_dot dt, 0, s_end)``), which is what a digital implementation of the
    update law does.
 
+In a current or wind (``flow``) the plant is the relative-velocity model
+(:func:`~guidance_service.models.integrators.rk4_step_env`), and the simulated plant may be
+another model than the controller's (``plant``, :mod:`guidance_service.models.mismatch`); with
+neither the step is exactly today's (4.2). With ``disturbance_estimate`` on, the controller's
+estimate ``b_hat`` is carried from step to step: the record's ``next_bias``
+(forward Euler, clipped to ``+-disturbance_max``; :mod:`guidance_service.control.backstepping`).
+
 The path is an argument of every step, so a caller (scenario runner, daemon) may replace or
 extend it between steps: ``s`` is the global path variable of the path passed in.
 :func:`guidance_step` is steps 1-3 alone, for a caller that measures the state instead of
@@ -33,7 +40,8 @@ from guidance_service.allocation.result import AllocationResult
 from guidance_service.control.backstepping import ControlOutput, assign_speed, check_gains, control_law
 from guidance_service.control.params import DEFAULT_CONTROLLER, ControllerParams
 from guidance_service.models.cse1 import CSE1_MODEL, Cse1Model, VesselState
-from guidance_service.models.integrators import rk4_step
+from guidance_service.models.environment import Flow
+from guidance_service.models.integrators import rk4_step, rk4_step_env
 from guidance_service.params.schema import field_spec
 from guidance_service.paths.bezier import PathSample
 
@@ -94,6 +102,22 @@ class StepRecord:
     saturated: bool
     solver: str
     fallback: bool
+    cross_track_error_m: float = 0.0
+    """Signed distance of ``p`` from the path's tangent line at ``p_d(s)`` (positive: to starboard)."""
+    next_bias: Vec3 = (0.0, 0.0, 0.0)
+    """The disturbance estimate ``b_hat`` for the next step (zero when it is off)."""
+
+
+_ZERO3: Vec3 = (0.0, 0.0, 0.0)
+
+
+def next_bias(bias: Vec3, bias_dot: Vec3, dt_s: float, params: ControllerParams) -> Vec3:
+    """``clip(b_hat + b_hat_dot dt, +-disturbance_max)`` (forward Euler, box projection)."""
+    out = []
+    for b, bd, lim in zip(bias, bias_dot, params.disturbance_max, strict=True):
+        x = b + bd * dt_s
+        out.append(lim if x > lim else (-lim if x < -lim else x))
+    return (out[0], out[1], out[2])
 
 
 @dataclass(frozen=True, slots=True)
@@ -117,11 +141,14 @@ def guidance_step(
     params: ControllerParams,
     dt_s: float,
     t_s: float = 0.0,
+    bias: Vec3 | None = None,
 ) -> GuidanceStep:
-    """Steps 1-3 of the module docstring for a measured ``state``: control law, allocation, next ``s``."""
+    """Steps 1-3 of the module docstring for a measured ``state``: control law, allocation, next ``s``.
+
+    ``bias`` is the disturbance estimate (used with ``params.disturbance_estimate``)."""
     end = path.end_sigma
     smp = path.sample(sigma)
-    out = control_law(model, state.eta, state.nu, smp, assign_speed(smp, end, t_s, params), params)
+    out = control_law(model, state.eta, state.nu, smp, assign_speed(smp, end, t_s, params), params, bias)
     alloc = allocator.allocate(out.tau)
     new_sigma = sigma + out.sigma_dot * dt_s
     if new_sigma > end:
@@ -141,21 +168,45 @@ def closed_loop_step(
     dt_s: float,
     t_s: float = 0.0,
     plant_substeps: int = 1,
+    *,
+    plant: Cse1Model | None = None,
+    flow: Flow | None = None,
+    bias: Vec3 | None = None,
 ) -> tuple[VesselState, float, StepRecord]:
-    """One control step (module docstring). Returns ``(state(t+dt), s(t+dt), record of step)``."""
-    g = guidance_step(state, sigma, path, model, allocator, params, dt_s, t_s)
+    """One control step (module docstring). Returns ``(state(t+dt), s(t+dt), record of step)``.
+
+    ``plant``: the simulated model (default ``model``, the controller's); ``flow``: current and
+    wind held over the step (None: still water); ``bias``: the disturbance estimate ``b_hat``
+    (the previous record's ``next_bias``)."""
+    g = guidance_step(state, sigma, path, model, allocator, params, dt_s, t_s, bias)
     smp = g.sample
     out = g.control
     alloc = g.allocation
     tau = alloc.tau_achieved
-    if plant_substeps == 1:
-        new_state = rk4_step(model, state, tau, dt_s)
+    pm = model if plant is None else plant
+    if flow is None:
+        if plant_substeps == 1:
+            new_state = rk4_step(pm, state, tau, dt_s)
+        else:
+            new_state = state
+            h = dt_s / plant_substeps
+            for _ in range(plant_substeps):
+                new_state = rk4_step(pm, new_state, tau, h)
     else:
         new_state = state
         h = dt_s / plant_substeps
         for _ in range(plant_substeps):
-            new_state = rk4_step(model, new_state, tau, h)
+            new_state = rk4_step_env(pm, new_state, tau, h, flow)
     new_sigma = g.next_sigma
+    if params.disturbance_estimate:
+        nb = next_bias(bias if bias is not None else _ZERO3, out.bias_dot, dt_s, params)
+    else:
+        nb = _ZERO3
+    en = state.north_m - smp.north_m
+    ee = state.east_m - smp.east_m
+    xs, ys, _ = smp.d1
+    tn = math.hypot(xs, ys)
+    cross = (xs * ee - ys * en) / tn if tn > 0.0 else 0.0
     rec = StepRecord(
         t_s,
         state,
@@ -167,11 +218,13 @@ def closed_loop_step(
         tau,
         out.sigma_dot,
         out.v_s,
-        math.hypot(state.north_m - smp.north_m, state.east_m - smp.east_m),
+        math.hypot(en, ee),
         out.V2,
         alloc.saturated,
         alloc.solver,
         alloc.fallback,
+        cross,
+        nb,
     )
     return new_state, new_sigma, rec
 

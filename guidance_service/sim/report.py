@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from guidance_service.evaluation import CheckResult
+from guidance_service.params.schema import to_mapping
 from guidance_service.planners import registry
 from guidance_service.sim.records import CSV_COLUMNS, record_row
 from guidance_service.sim.scenario_run import ScenarioRun
@@ -38,10 +39,73 @@ def _reason(checks: Sequence[CheckResult]) -> str:
     )
 
 
+def _opt(x: float | None) -> float | None:
+    return None if x is None else _r(x)
+
+
+def path_deviation(run: ScenarioRun, settle_time_s: float = 10.0, step_m: float = 0.02) -> dict[str, Any]:
+    """Distance of each recorded position after ``settle_time_s`` from the planned path (the
+    nearest point of its polyline sampled every ``step_m`` or finer): rms and max, m.
+
+    Needs only the records and the path, so it applies to SIL runs too (position mode)."""
+    path = run.guidance.path
+    pts = [(r.state.north_m, r.state.east_m) for r in run.records if r.t_s >= settle_time_s]
+    if path is None or not pts:
+        return {"rms_m": None, "max_m": None, "samples": 0}
+    n_seg = path.n_segments
+    per = max(8, math.ceil(path.length() / max(n_seg, 1) / step_m))
+    sig = np.linspace(0.0, path.end_sigma, n_seg * per + 1)
+    poly = np.array([(smp.north_m, smp.east_m) for smp in (path.sample(float(x)) for x in sig)])
+    a, b = poly[:-1], poly[1:]
+    ab = b - a
+    ab2 = np.maximum((ab * ab).sum(axis=1), 1e-18)
+    p = np.array(pts)
+    best = np.empty(len(p))
+    for i0 in range(0, len(p), 256):
+        q = p[i0 : i0 + 256, None, :]
+        t = np.clip(((q - a) * ab).sum(axis=2) / ab2, 0.0, 1.0)
+        d = q - (a + t[..., None] * ab)
+        best[i0 : i0 + 256] = np.sqrt((d * d).sum(axis=2).min(axis=1))
+    return {
+        "rms_m": _r(float(np.sqrt(np.mean(best * best)))),
+        "max_m": _r(float(best.max())),
+        "samples": len(p),
+    }
+
+
+def tracking_summary(run: ScenarioRun) -> dict[str, Any]:
+    """The ``tracking`` object of ``report.json``: path-following errors (m) after the settle time.
+
+    ``rms/max_position_error_m``: ``|p - p_d(s)|`` at every control step (in process only, else
+    None); ``rms/max_cross_track_m``: the cross-track distance at every control step (in process)
+    or, for a run with no controller records (SIL), the distance to the planned path;
+    ``path_deviation``: the recorded positions' distance to the planned path (any run)."""
+    dev = path_deviation(run)
+    in_process = run.rms_tracking_error_m is not None
+    return {
+        "rms_position_error_m": _opt(run.rms_tracking_error_m),
+        "max_position_error_m": _opt(run.max_tracking_error_m),
+        "rms_cross_track_m": _opt(run.rms_cross_track_m) if in_process else dev["rms_m"],
+        "max_cross_track_m": _opt(run.max_cross_track_m) if in_process else dev["max_m"],
+        "path_deviation": dev,
+    }
+
+
+def conditions_summary(run: ScenarioRun) -> dict[str, Any]:
+    """``environment`` (None: still water), ``plant_mismatch`` (None: exact plant) and
+    ``disturbance_estimate`` of ``report.json``."""
+    return {
+        "environment": None if run.environment is None else to_mapping(run.environment),
+        "plant_mismatch": None if run.mismatch is None else run.mismatch.summary(),
+        "disturbance_estimate": run.disturbance_estimate,
+    }
+
+
 def run_summary(run: ScenarioRun) -> dict[str, Any]:
     """The ``report.json`` object of one run: ``colregs_compliant`` = the evaluation's verdict,
     ``encounters`` (per obstacle, with a one-line reason), ``targets`` (per target the checks
-    ``{name: {pass, value, threshold}}``), ``run_checks`` (C8, C9) and ``evaluation_scale``."""
+    ``{name: {pass, value, threshold}}``), ``run_checks`` (C8, C9), ``evaluation_scale``,
+    ``tracking`` (:func:`tracking_summary`) and the conditions (:func:`conditions_summary`)."""
     ev = run.evaluation
     return {
         "scenario": run.scenario.name,
@@ -84,6 +148,8 @@ def run_summary(run: ScenarioRun) -> dict[str, Any]:
         "qp_fallbacks": run.guidance.qp_fallbacks,
         "stuck_fallbacks": run.guidance.stuck_fallbacks,
         "waypoints": len(run.guidance.waypoints),
+        "tracking": tracking_summary(run),
+        **conditions_summary(run),
     }
 
 
@@ -133,6 +199,27 @@ def markdown_report(summaries: Sequence[Mapping[str, Any]]) -> str:
             f"{'-' if clear is None else f'{clear:.2f}'} | {_yes(s['colregs_compliant'])} | "
             f"{s['planner_steps']} | {s['planner_step_median_us']:.0f} |"
         )
+    tracked = [s for s in summaries if "tracking" in s]
+    if tracked:
+        lines += [
+            "",
+            "Path following (after the settle time; m):",
+            "",
+            "| Scenario | Method | rms p - p_d(s) | max | rms cross-track | max cross-track |",
+            "|---|---|---:|---:|---:|---:|",
+        ]
+        for s in tracked:
+            t = s["tracking"]
+            cells = [
+                "-" if t[k] is None else f"{t[k]:.3f}"
+                for k in (
+                    "rms_position_error_m",
+                    "max_position_error_m",
+                    "rms_cross_track_m",
+                    "max_cross_track_m",
+                )
+            ]
+            lines.append(f"| {s['scenario']} | {s['method']} | " + " | ".join(cells) + " |")
     failures = [
         (s["scenario"], s["method"], e) for s in summaries for e in s["encounters"] if not e["compliant"]
     ]

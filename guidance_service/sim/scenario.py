@@ -22,6 +22,15 @@
     kappa = 1.6
     [planner.sf]                  # optional overrides of Table 7.4
     vortex = [0.1]
+    [environment]                 # optional: current and wind (guidance_service.models.environment)
+    current_mps = [0.05, 0.0]     # north, east
+    wind_speed_mps = 2.0
+    wind_from_deg = 270.0         # where the wind comes from, clockwise from north
+    gust_std_mps = 0.5
+    seed = 1
+    [plant]                       # optional: simulated plant unlike the design model
+    mismatch = 0.2                # each mass, added-mass, damping term x U[1-F, 1+F]
+    seed = 1
 
 Unknown keys and bad values raise :class:`~guidance_service.params.ParamError` naming the key.
 The planner tables are validated against the parameter classes of the registered planners
@@ -36,6 +45,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from guidance_service.models.environment import EnvironmentParams
+from guidance_service.models.mismatch import MAX_FRACTION
 from guidance_service.params.load import read_toml
 from guidance_service.params.schema import ParamError, field_spec, from_mapping
 from guidance_service.planners import registry
@@ -79,6 +90,19 @@ class ObstacleSpec:
 
 
 @dataclass(frozen=True, slots=True)
+class PlantSpec:
+    """``[plant]``: how the simulated plant differs from the controller's model."""
+
+    mismatch: float = field_spec(
+        0.0,
+        lo=0.0,
+        hi=MAX_FRACTION,
+        doc="F: each mass, added-mass and damping coefficient times a seeded factor in [1-F, 1+F]",
+    )
+    seed: int = field_spec(0, lo=0, hi=2**63 - 1, doc="seed of the mismatch factors")
+
+
+@dataclass(frozen=True, slots=True)
 class Scenario:
     """A validated scenario. ``planner`` holds the raw ``[planner.nf]``/``[planner.sf]`` tables."""
 
@@ -90,13 +114,26 @@ class Scenario:
     planner: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     description: str = ""
     source: str = ""
+    environment: EnvironmentParams | None = None
+    """``[environment]``, None when the file has none (still water, no wind)."""
+    plant: PlantSpec = field(default_factory=PlantSpec)
 
     def obstacles_at(self, t_s: float) -> tuple[Obstacle, ...]:
         """All obstacles at time ``t_s`` (constant-velocity motion from t = 0)."""
         return tuple(o.to_obstacle().predicted(t_s) for o in self.obstacles)
 
 
-_TOP_KEYS = {"name", "description", "duration_s", "workspace", "own", "obstacles", "planner"}
+_TOP_KEYS = {
+    "name",
+    "description",
+    "duration_s",
+    "workspace",
+    "own",
+    "obstacles",
+    "planner",
+    "environment",
+    "plant",
+}
 
 
 def validate_planner_overrides(planner: Mapping[str, Any]) -> None:
@@ -140,6 +177,9 @@ def scenario_from_mapping(data: Mapping[str, Any], source: str = "") -> Scenario
             raise ParamError(key, f"{list(pt)} lies outside the workspace")
     planner = data.get("planner", {})
     validate_planner_overrides(planner)
+    env = data.get("environment")
+    environment = None if env is None else from_mapping(EnvironmentParams, env, "environment")
+    plant = from_mapping(PlantSpec, data.get("plant", {}), "plant")
     return Scenario(
         name=name,
         duration_s=float(duration),
@@ -149,6 +189,8 @@ def scenario_from_mapping(data: Mapping[str, Any], source: str = "") -> Scenario
         planner={k: dict(v) for k, v in planner.items()},
         description=description,
         source=source,
+        environment=environment,
+        plant=plant,
     )
 
 

@@ -13,6 +13,14 @@ the COLREGs evaluation of :func:`guidance_service.evaluation.evaluate` (:func:`e
 own ship's course over ground from its recorded NED velocity, the obstacles as recorded targets,
 the mission from the scenario, judged at the basin scale for the scenario's own-ship speed).
 
+Current and wind (the scenario's ``[environment]``, :mod:`guidance_service.models.environment`)
+act on the plant through the relative-velocity model, sampled once per control step; a plant
+mismatch (``[plant] mismatch``, :mod:`guidance_service.models.mismatch`) perturbs the simulated
+plant while the controller keeps the design model. The controller's disturbance estimate is on
+when asked, or by default (``disturbance_estimate=None``) whenever the run has a current, wind or
+a mismatch, so still-water runs are exactly today's. The path-following error is kept for every
+control step after ``settle_time_s``: ``|p - p_d(s)|`` and the cross-track distance.
+
 The loop is pure except for the injected ``clock`` used to time planner steps.
 """
 
@@ -37,11 +45,13 @@ from guidance_service.evaluation import (
 )
 from guidance_service.guidance import stepwise
 from guidance_service.guidance.stepwise import GuidanceParams, GuidanceState
-from guidance_service.models.cse1 import CSE1_MODEL, VesselState
+from guidance_service.models.cse1 import CSE1_MODEL, Cse1Model, VesselState
+from guidance_service.models.environment import EnvironmentParams, EnvironmentProcess
+from guidance_service.models.mismatch import Mismatch, perturb
 from guidance_service.params.schema import from_mapping, to_mapping
 from guidance_service.planners import registry
 from guidance_service.sim.closed_loop import FollowParams, StepRecord, closed_loop_step
-from guidance_service.sim.scenario import Scenario
+from guidance_service.sim.scenario import PlantSpec, Scenario
 from guidance_service.world import OwnShip
 
 
@@ -63,6 +73,17 @@ class ScenarioRun:
     travelled_m: float
     evaluation: Evaluation
     planner_step_us: tuple[float, ...]
+    environment: EnvironmentParams | None = None
+    """Current and wind of the run (None: still water, no wind)."""
+    mismatch: Mismatch | None = None
+    """The simulated plant's perturbation (None: the plant is the design model)."""
+    disturbance_estimate: bool = False
+    rms_tracking_error_m: float | None = None
+    """rms of ``|p - p_d(s)|`` over the control steps after ``settle_time_s`` (None: none)."""
+    max_tracking_error_m: float | None = None
+    rms_cross_track_m: float | None = None
+    """rms of the cross-track distance from the path's tangent at ``p_d(s)``, same steps."""
+    max_cross_track_m: float | None = None
 
     @property
     def path_length_m(self) -> float:
@@ -143,12 +164,27 @@ def run_scenario(
     clock: Callable[[], float] = time.perf_counter,
     progress: Callable[[float, VesselState], None] | None = None,
     progress_interval_s: float = 20.0,
+    environment: EnvironmentParams | None = None,
+    plant: PlantSpec | None = None,
+    disturbance_estimate: bool | None = None,
 ) -> ScenarioRun:
-    """Run ``scenario`` with ``method`` (a planner of :func:`~guidance_service.planners.registry.methods`)."""
+    """Run ``scenario`` with ``method`` (a planner of :func:`~guidance_service.planners.registry.methods`).
+
+    ``environment`` and ``plant`` replace the scenario's ``[environment]`` and ``[plant]``;
+    ``disturbance_estimate`` None: on iff there is a current, wind or mismatch (module docstring).
+    """
     gp = guidance_params_for(scenario, method, guidance)
     fp = follow if follow is not None else FollowParams()
-    ctrl = replace(fp.control, speed_mps=scenario.own.speed_mps)
+    env = environment if environment is not None else scenario.environment
+    if env is not None and env.calm:
+        env = None
+    spec = plant if plant is not None else scenario.plant
     model = CSE1_MODEL
+    mismatch = perturb(model.params, spec.mismatch, spec.seed) if spec.mismatch > 0.0 else None
+    plant_model = Cse1Model(mismatch.params) if mismatch is not None else None
+    if disturbance_estimate is None:
+        disturbance_estimate = fp.control.disturbance_estimate or env is not None or mismatch is not None
+    ctrl = replace(fp.control, speed_mps=scenario.own.speed_mps, disturbance_estimate=disturbance_estimate)
     allocator = QpAllocator()
     ws = scenario.workspace
     obstacles0 = scenario.obstacles_at(0.0)
@@ -177,6 +213,12 @@ def run_scenario(
     oe0 = np.array([o.east_m for o in obstacles0])
     ovn = np.array([o.velocity_north_mps for o in obstacles0])
     ove = np.array([o.velocity_east_mps for o in obstacles0])
+    process = EnvironmentProcess(env, dt) if env is not None else None
+    flow = process.flow if process is not None else None
+    bias = None
+    settle = fp.settle_time_s
+    err_sq = cross_sq = err_max = cross_max = 0.0
+    n_err = 0
     k = 0
     while k < n_max:
         t = k * dt
@@ -188,7 +230,21 @@ def run_scenario(
         if gstate.path is None:
             raise RuntimeError(f"{scenario.name}/{method}: the planner found no first waypoint")
         prev = state
-        state, sigma, rec = closed_loop_step(state, sigma, gstate.path, model, allocator, ctrl, dt, t)
+        state, sigma, rec = closed_loop_step(
+            state, sigma, gstate.path, model, allocator, ctrl, dt, t, plant=plant_model, flow=flow, bias=bias
+        )
+        if disturbance_estimate:
+            bias = rec.next_bias
+        if process is not None:
+            flow = process.advance()
+        if t >= settle:
+            e = rec.tracking_error_m
+            c = abs(rec.cross_track_error_m)
+            err_sq += e * e
+            cross_sq += c * c
+            err_max = max(err_max, e)
+            cross_max = max(cross_max, c)
+            n_err += 1
         travelled += math.hypot(state.north_m - prev.north_m, state.east_m - prev.east_m)
         if n_obs:
             pn = on0 + ovn * t
@@ -229,4 +285,11 @@ def run_scenario(
         travelled_m=travelled,
         evaluation=evaluation,
         planner_step_us=tuple(step_us),
+        environment=env,
+        mismatch=mismatch,
+        disturbance_estimate=disturbance_estimate,
+        rms_tracking_error_m=math.sqrt(err_sq / n_err) if n_err else None,
+        max_tracking_error_m=err_max if n_err else None,
+        rms_cross_track_m=math.sqrt(cross_sq / n_err) if n_err else None,
+        max_cross_track_m=cross_max if n_err else None,
     )

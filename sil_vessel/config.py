@@ -9,7 +9,8 @@ Tables: ``[mavlink]`` (endpoints, ids, signing), ``[origin]`` (geodetic origin o
 frame, :class:`~guidance_service.geodesy.GeodeticOrigin`), ``[sim]`` (speedup, plant/control
 rates, start pose, scenario), ``[autopilot]`` (failsafe and setpoint limits),
 ``[station_keeping]`` (the onboard DP controller, see :mod:`sil_vessel.station_keeping`),
-``[telemetry]`` (default stream rates), ``[battery]`` (the simulated battery), ``[zenoh]``
+``[telemetry]`` (default stream rates), ``[battery]`` (the simulated battery), ``[environment]``
+(current and wind, :class:`~guidance_service.models.environment.EnvironmentParams`), ``[zenoh]``
 (:class:`~guidance_service.bus.session.ZenohParams`, shared with ``guidance-service``)
 and ``[traffic]`` (:class:`~sil_vessel.traffic.TrafficParams`, the simulated AIS-like tracks).
 """
@@ -25,6 +26,8 @@ from guidance_service.bus.session import ZenohParams
 from guidance_service.geodesy import GeodeticOrigin
 from guidance_service.mavlink.dialect import check_message_names
 from guidance_service.mavlink.endpoint import check_connection_string
+from guidance_service.models.environment import EnvironmentParams
+from guidance_service.models.mismatch import MAX_FRACTION
 from guidance_service.params.load import read_toml
 from guidance_service.params.schema import ParamError, field_spec, from_mapping
 from sil_vessel.traffic import TrafficParams
@@ -119,6 +122,14 @@ class SimConfig:
     lockstep_timeout_s: float = field_spec(
         1.0, lo=0.001, hi=600.0, unit="s (wall)", doc="lockstep: go on without the answer after this long"
     )
+    plant_mismatch: float = field_spec(
+        0.0,
+        lo=0.0,
+        hi=MAX_FRACTION,
+        doc="F: the simulated plant's mass, added mass, damping times seeded factors in [1-F, 1+F] "
+        "(0: the scenario's [plant] mismatch, else none)",
+    )
+    seed: int = field_spec(0, lo=0, hi=2**63 - 1, doc="seed of plant_mismatch")
 
     @property
     def speedup_factor(self) -> float:
@@ -212,6 +223,31 @@ class StationKeepingConfig:
     max_yaw_rate_rps: float = field_spec(
         0.5, lo=0.0, lo_open=True, hi=10.0, unit="rad/s", doc="yaw-rate limit of the heading loop's output"
     )
+    integral: str = field_spec(
+        "auto",
+        choices=("auto", "on", "off"),
+        doc="integral action on the position error (auto: on with current, wind or plant mismatch)",
+    )
+    integral_gain_1ps2: float = field_spec(
+        0.02,
+        lo=0.0,
+        lo_open=True,
+        hi=100.0,
+        unit="1/s^2",
+        doc="k_i: v_d += k_i int(e) dt; stable below k_pos k_vel",
+    )
+    integral_max_mps: float = field_spec(
+        0.1, lo=0.0, lo_open=True, hi=20.0, unit="m/s", doc="limit of |k_i int(e) dt| (anti-windup)"
+    )
+
+    def validate(self) -> None:
+        if self.integral_gain_1ps2 >= self.position_gain_1ps * self.velocity_gain_1ps:
+            raise ParamError(
+                "integral_gain_1ps2",
+                f"must be below position_gain_1ps * velocity_gain_1ps "
+                f"({self.position_gain_1ps * self.velocity_gain_1ps:g}) for a stable loop, "
+                f"got {self.integral_gain_1ps2}",
+            )
 
 
 @dataclass(frozen=True, slots=True)
@@ -257,6 +293,9 @@ class SilConfig:
     battery: BatteryConfig = field_spec(BatteryConfig())
     zenoh: ZenohParams = field_spec(ZenohParams())
     traffic: TrafficParams = field_spec(TrafficParams())
+    environment: EnvironmentParams = field_spec(
+        EnvironmentParams(), doc="current and wind (a scenario's [environment] replaces it)"
+    )
 
 
 def _normalise_speedup(data: dict[str, Any]) -> None:

@@ -13,7 +13,10 @@ disarmed; MANUAL: MANUAL_CONTROL x/y/r times the maximum generalised forces of
 :func:`~guidance_service.allocation.max_generalised_forces` (CSE1: X 2.06 N, Y 4.49 N,
 N 1.74 N m, each reachable in both directions with the other two zero); HOLD/GUIDED:
 :class:`~sil_vessel.station_keeping.StationKeeper`) and allocated by the QP allocator, whose
-achieved ``tau`` is held over the next steps; one RK4 step of the CSE1 model (4.2); then the
+achieved ``tau`` is held over the next steps; one RK4 step of the CSE1 model (4.2) (in a current
+or wind, ``[environment]`` or the scenario's, the relative-velocity model of
+:mod:`guidance_service.models.environment`; with ``[sim] plant_mismatch`` or the scenario's
+``[plant]``, a perturbed plant while the station keeper keeps the design model); then the
 telemetry due at ``t_{k+1}`` is emitted.
 
 PARAM_REQUEST_LIST / PARAM_REQUEST_READ / PARAM_SET are served from the parameter table of
@@ -57,7 +60,9 @@ from guidance_service.allocation.result import AllocationResult
 from guidance_service.frames import wrap_pi
 from guidance_service.geodesy import GeodeticOrigin, geodetic_to_ned
 from guidance_service.models.cse1 import CSE1_MODEL, Cse1Model, VesselState
-from guidance_service.models.integrators import rk4_step
+from guidance_service.models.environment import EnvironmentProcess
+from guidance_service.models.integrators import rk4_step, rk4_step_env
+from guidance_service.models.mismatch import Mismatch, perturb
 from guidance_service.params import CSE1_THRUSTERS, ThrusterLayout
 from guidance_service.sim.scenario import Scenario
 from sil_vessel import autopilot as ap
@@ -116,7 +121,23 @@ class SilCore:
         self.allocator = QpAllocator(layout)
         self.thrusters = build_configuration(layout)
         self.tau_max = max_generalised_forces(layout)
-        self.keeper = StationKeeper(cfg.station_keeping, model, self.tau_max)
+        env = scenario.environment if scenario is not None and scenario.environment is not None else None
+        env = env if env is not None else cfg.environment
+        self.environment = EnvironmentProcess(env, self.dt_s) if not env.calm else None
+        if sim.plant_mismatch > 0.0:
+            fraction, seed = sim.plant_mismatch, sim.seed
+        elif scenario is not None:
+            fraction, seed = scenario.plant.mismatch, scenario.plant.seed
+        else:
+            fraction, seed = 0.0, 0
+        self.mismatch: Mismatch | None = perturb(model.params, fraction, seed) if fraction > 0.0 else None
+        self.plant = Cse1Model(self.mismatch.params) if self.mismatch is not None else model
+        integral = cfg.station_keeping.integral
+        self.integral = integral == "on" or (
+            integral == "auto" and (self.environment is not None or self.mismatch is not None)
+        )
+        self.xi: tuple[float, float] = (0.0, 0.0)
+        self.keeper = StationKeeper(cfg.station_keeping, model, self.tau_max, self.integral)
         if scenario is not None:
             n0, e0 = scenario.own.start_m
             h0 = scenario.own.heading_rad
@@ -326,7 +347,7 @@ class SilCore:
             self.cfg = pm.config_from_table(self.cfg, tr.state)
             self.ap_params = autopilot_params(self.cfg)
             self.ap = ap.retime_failsafe(self.ap, p.setpoint_timeout_s, self.ap_params.setpoint_timeout_s)
-            self.keeper = StationKeeper(self.cfg.station_keeping, self.model, self.tau_max)
+            self.keeper = StationKeeper(self.cfg.station_keeping, self.model, self.tau_max, self.integral)
         dest = None if tr.broadcast else link
         out: Out = [(dest, _param_value(v)) for v in tr.values]
         out.extend((None, tm.statustext(x.severity, x.text)) for x in tr.texts)
@@ -406,7 +427,10 @@ class SilCore:
                 xm, ym, nm = self.tau_max
                 tau_cmd = (m.surge * xm, m.sway * ym, m.yaw * nm)
         else:
-            tau_cmd = self.keeper.tau(self._reference(), self.state)
+            ref = self._reference()
+            tau_cmd = self.keeper.tau(ref, self.state, self.xi)
+            if self.integral:
+                self.xi = self.keeper.integrate(self.xi, ref, self.state, self.control_every * self.dt_s)
         self.allocation = self.allocator.allocate(tau_cmd)
         self.tau = self.allocation.tau_achieved
 
@@ -425,7 +449,11 @@ class SilCore:
         if k % self.control_every == 0 or tr.texts:
             self._navigate(out)
             self._control()
-        self.state = rk4_step(self.model, self.state, self.tau, self.dt_s)
+        if self.environment is None:
+            self.state = rk4_step(self.plant, self.state, self.tau, self.dt_s)
+        else:
+            self.state = rk4_step_env(self.plant, self.state, self.tau, self.dt_s, self.environment.flow)
+            self.environment.advance()
         self._discharge()
         self.step_index = k + 1
         self._telemetry(out, active_links)

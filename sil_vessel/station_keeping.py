@@ -20,6 +20,15 @@ Finally each component of ``tau`` is clipped to the vessel's maximum generalised
 axis (``max_generalised_forces``); the allocator then distributes it over the thrusters.
 
 A position with a velocity is a moving reference: ``p_ref(t) = p + v (t - t_setpoint)``.
+
+Integral action (``integral``, for a current, wind or a plant unlike M and D): the position loop
+becomes ``v_d = v_ff + sat(k_pos e_p, max_speed) + k_i xi``, ``xi_dot = e_p`` (NED), the caller
+holding ``xi`` (:meth:`StationKeeper.integrate`). Linearised per axis, with the velocity loop a
+first-order lag ``v_dot = k_vel (v_d - v) + d`` and a constant disturbance ``d``:
+``xi^(3) + k_vel xi^(2) + k_vel k_pos xi^(1) + k_vel k_i xi = -d``, stable (Routh-Hurwitz) iff
+``k_i < k_pos k_vel`` (0.16 1/s^2 with the defaults; ``k_i = 0.02``), and in steady state
+``e_p = 0``. Anti-windup: ``xi`` integrates only while the position loop is not saturated and
+``|k_i xi|`` is kept below ``integral_max_mps``; docs/environment.md.
 """
 
 from __future__ import annotations
@@ -95,13 +104,18 @@ class StationKeeper:
     params: StationKeepingConfig
     model: Cse1Model
     tau_max: Vec3
+    integral: bool = False
+    """Integral action on (module docstring); off: ``xi`` is ignored and never integrated."""
 
     def __post_init__(self) -> None:
         if len(self.tau_max) != 3 or not all(math.isfinite(t) and t > 0.0 for t in self.tau_max):
             raise ValueError(f"tau_max must be three positive finite numbers, got {self.tau_max!r}")
 
-    def desired_velocity(self, ref: Reference, state: VesselState) -> Vec3:
-        """``nu_d = (u_d, v_d, r_d)`` in BODY from the position and heading loops."""
+    def desired_velocity(
+        self, ref: Reference, state: VesselState, xi: tuple[float, float] | None = None
+    ) -> Vec3:
+        """``nu_d = (u_d, v_d, r_d)`` in BODY from the position and heading loops (``xi``: the
+        integral of the position error, used with ``integral``)."""
         p = self.params
         vn, ve = ref.vel_north_mps, ref.vel_east_mps
         if ref.north_m is not None and ref.east_m is not None:
@@ -114,6 +128,9 @@ class StationKeeper:
                 ce *= s
             vn += cn
             ve += ce
+            if self.integral and xi is not None:
+                vn += p.integral_gain_1ps2 * xi[0]
+                ve += p.integral_gain_1ps2 * xi[1]
         r_d = ref.yaw_rate_rps
         if ref.heading_rad is not None:
             r_d += _clip(
@@ -122,12 +139,33 @@ class StationKeeper:
         u_d, v_d = ned_to_body(vn, ve, state.heading_rad)
         return (u_d, v_d, r_d)
 
-    def tau(self, ref: Reference, state: VesselState) -> Vec3:
+    def integrate(
+        self, xi: tuple[float, float], ref: Reference, state: VesselState, dt_s: float
+    ) -> tuple[float, float]:
+        """``xi + e_p dt`` with the anti-windup of the module docstring (unchanged when off or
+        without a position reference)."""
+        if not self.integral or ref.north_m is None or ref.east_m is None:
+            return xi
+        p = self.params
+        en = ref.north_m - state.north_m
+        ee = ref.east_m - state.east_m
+        if p.position_gain_1ps * math.hypot(en, ee) > p.max_speed_mps:
+            return xi  # position loop saturated: hold
+        xn = xi[0] + en * dt_s
+        xe = xi[1] + ee * dt_s
+        lim = p.integral_max_mps / p.integral_gain_1ps2
+        mag = math.hypot(xn, xe)
+        if mag > lim:
+            xn *= lim / mag
+            xe *= lim / mag
+        return (xn, xe)
+
+    def tau(self, ref: Reference, state: VesselState, xi: tuple[float, float] | None = None) -> Vec3:
         """``tau = clip(M K_v (nu_d - nu) + D nu_d, tau_max)`` (see the module docstring)."""
         m = self.model
         kv = self.params.velocity_gain_1ps
         kr = self.params.yaw_rate_gain_1ps
-        u_d, v_d, r_d = self.desired_velocity(ref, state)
+        u_d, v_d, r_d = self.desired_velocity(ref, state, xi)
         a_u = kv * (u_d - state.surge_mps)
         a_v = kv * (v_d - state.sway_mps)
         a_r = kr * (r_d - state.yaw_rate_rps)

@@ -42,6 +42,8 @@ TIERS: dict[str, str] = {
     "test_allocation": UNIT,
     "test_architecture": UNIT,
     "test_backstepping": UNIT,
+    "test_environment": UNIT,
+    "test_environment_loop": INTEGRATION,
     "test_bezier": UNIT,
     "test_bundled": UNIT,
     "test_bus_security": UNIT,

@@ -34,6 +34,9 @@ air's velocity over ground ``V_w`` (NED, the direction the wind blows *to*), in 
 written without trigonometry: ``X = -1/2 rho_a c_x A_Fw u_rw V_rw``,
 ``Y = -1/2 rho_a c_y A_Lw v_rw V_rw``, ``N = -rho_a c_n A_Lw L_oa u_rw v_rw``. The areas,
 ``L_oa`` and ``c_x, c_y, c_n`` are fields of :class:`~guidance_service.params.VesselParams`.
+The hull's own air drag in still air, the same formula with ``(u, v)`` for ``(u_rw, v_rw)``, is
+subtracted: it is inside the damping D identified in the basin, so ``tau_wind`` is the load
+the *wind* adds and is exactly zero without wind.
 """
 
 from __future__ import annotations
@@ -117,20 +120,22 @@ def current_body(flow: Flow, heading_rad: float) -> tuple[float, float]:
 
 
 def wind_load(params: VesselParams, u: float, v: float, heading_rad: float, flow: Flow) -> Vec3:
-    """``tau_wind = (X, Y, N)`` in BODY from the relative wind (module docstring)."""
+    """``tau_wind = (X, Y, N)`` in BODY: the relative wind's load minus the hull's still-air drag
+    (module docstring)."""
     wn, we = flow.wind_north_mps, flow.wind_east_mps
     if wn == 0.0 and we == 0.0:
         return (0.0, 0.0, 0.0)
     c, s = math.cos(heading_rad), math.sin(heading_rad)
     u_rw = u - (c * wn + s * we)
     v_rw = v - (-s * wn + c * we)
-    speed = math.hypot(u_rw, v_rw)
+    speed_rw = math.hypot(u_rw, v_rw)
+    speed = math.hypot(u, v)
     h = 0.5 * RHO_AIR_KGM3
     p = params
     return (
-        -h * p.wind_cx * p.wind_area_frontal_m2 * u_rw * speed,
-        -h * p.wind_cy * p.wind_area_lateral_m2 * v_rw * speed,
-        -2.0 * h * p.wind_cn * p.wind_area_lateral_m2 * p.length_oa_m * u_rw * v_rw,
+        -h * p.wind_cx * p.wind_area_frontal_m2 * (u_rw * speed_rw - u * speed),
+        -h * p.wind_cy * p.wind_area_lateral_m2 * (v_rw * speed_rw - v * speed),
+        -2.0 * h * p.wind_cn * p.wind_area_lateral_m2 * p.length_oa_m * (u_rw * v_rw - u * v),
     )
 
 

@@ -55,7 +55,7 @@ def test_disturbance_estimate_removes_the_steady_state_offset_of_the_backsteppin
     off, worst_off = _hold_error(False)
     on, worst_on = _hold_error(True)
     assert off > 0.02  # the plain law (6.13) holds the pose off by a force / gain offset
-    assert on < 0.1 * off  # the estimate removes it (measured: 0.043 m -> 0.0018 m)
+    assert on < 0.01 * off  # the estimate removes it (measured: 0.043 m -> 5e-8 m)
     assert worst_on < 0.3 and worst_off < 0.3  # bounded throughout
 
 

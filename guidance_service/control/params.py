@@ -112,10 +112,10 @@ class ControllerParams:
         hi=1000.0,
         length=3,
         unit="kg/s^2, kg/s^2, kg m^2/s^2",
-        doc="Gamma of b_hat_dot = Gamma R z2 (north, east, yaw): about 10 s to settle with the defaults",
+        doc="Gamma of b_hat_dot = Gamma R z2 (north, east, yaw): 10-20 s to settle with the defaults",
     )
     disturbance_max: tuple[float, float, float] = field_spec(
-        (1.0, 1.0, 0.5),
+        (2.0, 2.0, 1.0),
         lo=0.0,
         lo_open=True,
         hi=1e4,

@@ -42,32 +42,32 @@ def _wind(speed: float, from_deg: float) -> Flow:
 # c_x 0.7, c_y 0.8, c_n 0.1, rho_a 1.225) --------------------------------------------------------
 def test_head_wind_on_a_hull_at_rest():
     # gamma = 0: X = 1/2 rho V^2 (-c_x) A_F = -0.6125 * 4 * 0.7 * 0.04
-    X, Y, N = wind_load(CSE1, 0.0, 0.0, 0.0, _wind(2.0, 0.0))
-    assert X == pytest.approx(-0.0686, rel=1e-12)
-    assert Y == 0.0 and N == 0.0
+    fx, fy, mz = wind_load(CSE1, 0.0, 0.0, 0.0, _wind(2.0, 0.0))
+    assert fx == pytest.approx(-0.0686, rel=1e-12)
+    assert fy == 0.0 and mz == 0.0
 
 
 def test_beam_wind_from_starboard_pushes_to_port_with_no_moment():
     # gamma = -pi/2: Y = 1/2 rho 9 (c_y sin(-pi/2)) A_L = -0.6125 * 9 * 0.8 * 0.15; sin(2 gamma) = 0
-    X, Y, N = wind_load(CSE1, 0.0, 0.0, 0.0, _wind(3.0, 90.0))
-    assert Y == pytest.approx(-0.6615, rel=1e-12)
-    assert X == pytest.approx(0.0, abs=1e-15) and N == pytest.approx(0.0, abs=1e-15)
+    fx, fy, mz = wind_load(CSE1, 0.0, 0.0, 0.0, _wind(3.0, 90.0))
+    assert fy == pytest.approx(-0.6615, rel=1e-12)
+    assert fx == pytest.approx(0.0, abs=1e-15) and mz == pytest.approx(0.0, abs=1e-15)
 
 
 def test_bow_quartering_wind_all_three_components():
     # gamma = -pi/4, q = 1/2 rho 4 = 2.45 Pa: X = q (-0.7 cos 45) 0.04, Y = q (0.8 sin -45) 0.15,
     # N = q (0.1 sin -90) 0.15 1.255
-    X, Y, N = wind_load(CSE1, 0.0, 0.0, 0.0, _wind(2.0, 45.0))
-    assert X == pytest.approx(-2.45 * 0.7 * math.sqrt(0.5) * 0.04, rel=1e-12)
-    assert Y == pytest.approx(-2.45 * 0.8 * math.sqrt(0.5) * 0.15, rel=1e-12)
-    assert N == pytest.approx(-2.45 * 0.1 * 0.15 * 1.255, rel=1e-12)
-    assert (X, Y, N) == pytest.approx((-0.0485075, -0.2078894, -0.0461213), abs=1e-7)
+    fx, fy, mz = wind_load(CSE1, 0.0, 0.0, 0.0, _wind(2.0, 45.0))
+    assert fx == pytest.approx(-2.45 * 0.7 * math.sqrt(0.5) * 0.04, rel=1e-12)
+    assert fy == pytest.approx(-2.45 * 0.8 * math.sqrt(0.5) * 0.15, rel=1e-12)
+    assert mz == pytest.approx(-2.45 * 0.1 * 0.15 * 1.255, rel=1e-12)
+    assert (fx, fy, mz) == pytest.approx((-0.0485075, -0.2078894, -0.0461213), abs=1e-7)
 
 
 def test_wind_load_subtracts_the_still_air_drag_of_the_moving_hull():
     # u = 0.2 into a 2 m/s head wind: u_rw = 2.2; minus the hull's own drag at 0.2 m/s
-    X, _, _ = wind_load(CSE1, 0.2, 0.0, 0.0, _wind(2.0, 0.0))
-    assert X == pytest.approx(-0.6125 * 0.7 * 0.04 * (2.2**2 - 0.2**2), rel=1e-12)
+    fx, _, _ = wind_load(CSE1, 0.2, 0.0, 0.0, _wind(2.0, 0.0))
+    assert fx == pytest.approx(-0.6125 * 0.7 * 0.04 * (2.2**2 - 0.2**2), rel=1e-12)
     assert wind_load(CSE1, 0.3, -0.1, 1.0, Flow()) == (0.0, 0.0, 0.0)
 
 
@@ -132,7 +132,9 @@ def test_gauss_markov_has_the_stationary_std_and_is_seeded():
     assert statistics.pstdev(speeds) == pytest.approx(0.5, rel=0.1)
     assert _flows(p, 50) == flows[:50]  # same seed, same sequence
     assert _flows(dataclasses.replace(p, seed=8), 50) != flows[:50]
-    q = EnvironmentParams(current_mps=(0.1, 0.0), current_variation_mps=0.02, current_time_constant_s=10.0, seed=1)
+    q = EnvironmentParams(
+        current_mps=(0.1, 0.0), current_variation_mps=0.02, current_time_constant_s=10.0, seed=1
+    )
     cur = [f.current_north_mps for f in _flows(q, 40000)]
     assert statistics.fmean(cur) == pytest.approx(0.1, abs=0.003)
     assert statistics.pstdev(cur) == pytest.approx(0.02, rel=0.15)
@@ -197,7 +199,9 @@ def test_disturbance_estimate_cancels_the_estimated_force_and_updates_with_gamma
     )
     gn, ge, gp = on.disturbance_gain
     z2 = b.z2
-    assert b.bias_dot == pytest.approx((gn * (c * z2[0] - s * z2[1]), ge * (s * z2[0] + c * z2[1]), gp * z2[2]))
+    assert b.bias_dot == pytest.approx(
+        (gn * (c * z2[0] - s * z2[1]), ge * (s * z2[0] + c * z2[1]), gp * z2[2])
+    )
 
 
 # ---- keys --------------------------------------------------------------------------------------
@@ -229,7 +233,11 @@ def test_bad_scenario_environment_keys_name_the_key(extra, key):
 
 def test_scenario_environment_and_plant_are_read():
     sc = scenario_from_mapping(
-        {**BASE, "environment": {"current_mps": [0.05, -0.01], "seed": 4}, "plant": {"mismatch": 0.2, "seed": 2}}
+        {
+            **BASE,
+            "environment": {"current_mps": [0.05, -0.01], "seed": 4},
+            "plant": {"mismatch": 0.2, "seed": 2},
+        }
     )
     assert sc.environment == EnvironmentParams(current_mps=(0.05, -0.01), seed=4)
     assert sc.plant.mismatch == 0.2 and sc.plant.seed == 2

@@ -84,7 +84,9 @@ def test_station_keeping_integral_action_removes_the_offset_in_a_current():
 
 
 def test_sil_plant_mismatch_and_environment_from_the_config():
-    cfg = config_from_mapping({"sim": {"plant_mismatch": 0.2, "seed": 5}, "environment": {"wind_speed_mps": 3.0}})
+    cfg = config_from_mapping(
+        {"sim": {"plant_mismatch": 0.2, "seed": 5}, "environment": {"wind_speed_mps": 3.0}}
+    )
     c = SilCore(cfg)
     assert c.mismatch is not None and c.mismatch.seed == 5 and c.plant.params != c.model.params
     assert c.environment is not None and c.integral
@@ -135,7 +137,10 @@ def test_cli_run_with_current_and_mismatch_writes_tracking_and_conditions(tmp_pa
 
 @pytest.mark.parametrize(
     ("args", "key"),
-    [(("--plant-mismatch", "0.9"), "plant.mismatch"), (("--current", "7", "0"), "environment.current_mps[0]")],
+    [
+        (("--plant-mismatch", "0.9"), "plant.mismatch"),
+        (("--current", "7", "0"), "environment.current_mps[0]"),
+    ],
 )
 def test_cli_run_rejects_bad_conditions_naming_the_key(tmp_path, args, key):
     proc = _cli(str(HEAD_ON), "--method", "nf", "--out", str(tmp_path), *args)

@@ -11,6 +11,7 @@ from pathlib import Path as FsPath
 import pytest
 
 from guidance_service.allocation.qp import QpAllocator
+from guidance_service.cli.sim import main
 from guidance_service.control.params import ControllerParams
 from guidance_service.models.cse1 import CSE1_MODEL, VesselState
 from guidance_service.models.environment import EnvironmentParams, Flow, wind_velocity_ned
@@ -142,7 +143,8 @@ def test_cli_run_with_current_and_mismatch_writes_tracking_and_conditions(tmp_pa
         (("--current", "7", "0"), "environment.current_mps[0]"),
     ],
 )
-def test_cli_run_rejects_bad_conditions_naming_the_key(tmp_path, args, key):
-    proc = _cli(str(HEAD_ON), "--method", "nf", "--out", str(tmp_path), *args)
-    assert proc.returncode == 2
-    assert key in proc.stderr
+def test_cli_run_rejects_bad_conditions_naming_the_key(tmp_path, capsys, args, key):
+    with pytest.raises(SystemExit) as exc:
+        main(["run", str(HEAD_ON), "--method", "nf", "--out", str(tmp_path), *args])
+    assert exc.value.code == 2
+    assert key in capsys.readouterr().err

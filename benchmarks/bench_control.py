@@ -13,6 +13,7 @@ same stages repeated hot on the recorded inputs.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 from benchmarks import insitu
 from benchmarks.harness import Case
@@ -20,6 +21,7 @@ from guidance_service.allocation.qp import QpAllocator
 from guidance_service.control.backstepping import assign_speed, control_law
 from guidance_service.control.params import ControllerParams
 from guidance_service.models.cse1 import CSE1_MODEL, VesselState
+from guidance_service.models.environment import Flow, wind_velocity_ned
 from guidance_service.sim.closed_loop import FollowParams, closed_loop_step, initial_state_on_path, run_follow
 from guidance_service.sim.follow import DEFAULT_WAYPOINTS, build_path
 
@@ -63,6 +65,16 @@ def cases() -> list[Case]:
     def loop_step() -> object:
         return closed_loop_step(state, sigma, path, CSE1_MODEL, alloc, params, 0.01, t)
 
+    wn, we = wind_velocity_ned(3.0, math.radians(60.0))
+    flow = Flow(0.05, -0.02, wn, we)
+    estimate = replace(params, disturbance_estimate=True)
+    bias = (0.01, -0.02, 0.0)
+
+    def loop_step_env() -> object:
+        return closed_loop_step(
+            state, sigma, path, CSE1_MODEL, alloc, estimate, 0.01, t, flow=flow, bias=bias
+        )
+
     follow_params = FollowParams()
     start = initial_state_on_path(path)
     probe = run_follow(path, start, allocator=alloc, params=follow_params)
@@ -97,6 +109,13 @@ def cases() -> list[Case]:
             insitu=lambda: _stages("path sample", "speed + control law", "QP allocation"),
         ),
         Case("closed-loop step (ctrl + QP + RK4)", loop_step, number=5000, repeat=15, insitu=_loop),
+        Case(
+            "closed-loop step, current + wind + estimate",
+            loop_step_env,
+            number=5000,
+            repeat=15,
+            baseline="closed-loop step (ctrl + QP + RK4)",
+        ),
         Case(
             "follow run, default path (per sim second)",
             follow_run,

@@ -132,6 +132,10 @@ class SilCore:
             fraction, seed = 0.0, 0
         self.mismatch: Mismatch | None = perturb(model.params, fraction, seed) if fraction > 0.0 else None
         self.plant = Cse1Model(self.mismatch.params) if self.mismatch is not None else model
+        if self.mismatch is not None:
+            log.info("plant mismatch %s", self.mismatch.summary())
+        if self.environment is not None:
+            log.info("environment %s", env)
         integral = cfg.station_keeping.integral
         self.integral = integral == "on" or (
             integral == "auto" and (self.environment is not None or self.mismatch is not None)

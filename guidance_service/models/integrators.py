@@ -102,13 +102,17 @@ def _env_derivative(
     """``(x_dot, y_dot, u_dot, v_dot, r_dot)`` of the relative-velocity model (environment docstring)."""
     c = math.cos(p)
     s = math.sin(p)
-    cn, ce = flow.current_north_mps, flow.current_east_mps
+    cn = flow.current_north_mps
+    ce = flow.current_east_mps
     uc = c * cn + s * ce
     vc = -s * cn + c * ce
-    xw, yw, nw = wind_load(model.params, u, v, p, flow)
-    au, av, ar = model.acceleration(u - uc, v - vc, r, X + xw, Y + yw, N + nw)
-    xd, yd = body_to_ned(u, v, p)
-    return xd, yd, au + r * vc, av - r * uc, ar
+    if flow.wind_north_mps != 0.0 or flow.wind_east_mps != 0.0:
+        xw, yw, nw = wind_load(model.params, u, v, p, flow)
+        X += xw
+        Y += yw
+        N += nw
+    au, av, ar = model.acceleration(u - uc, v - vc, r, X, Y, N)
+    return c * u - s * v, s * u + c * v, au + r * vc, av - r * uc, ar
 
 
 def rk4_step_env(model: Cse1Model, state: VesselState, tau: Vec3, dt_s: float, flow: Flow) -> VesselState:

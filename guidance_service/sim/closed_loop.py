@@ -113,11 +113,15 @@ _ZERO3: Vec3 = (0.0, 0.0, 0.0)
 
 def next_bias(bias: Vec3, bias_dot: Vec3, dt_s: float, params: ControllerParams) -> Vec3:
     """``clip(b_hat + b_hat_dot dt, +-disturbance_max)`` (forward Euler, box projection)."""
-    out = []
-    for b, bd, lim in zip(bias, bias_dot, params.disturbance_max, strict=True):
-        x = b + bd * dt_s
-        out.append(lim if x > lim else (-lim if x < -lim else x))
-    return (out[0], out[1], out[2])
+    ln, le, lp = params.disturbance_max
+    n = bias[0] + bias_dot[0] * dt_s
+    e = bias[1] + bias_dot[1] * dt_s
+    p = bias[2] + bias_dot[2] * dt_s
+    return (
+        ln if n > ln else (-ln if n < -ln else n),
+        le if e > le else (-le if e < -le else e),
+        lp if p > lp else (-lp if p < -lp else p),
+    )
 
 
 @dataclass(frozen=True, slots=True)

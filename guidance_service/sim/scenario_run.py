@@ -216,6 +216,7 @@ def run_scenario(
     process = EnvironmentProcess(env, dt) if env is not None else None
     flow = process.flow if process is not None else None
     bias = None
+    still = process is None and plant_model is None and not disturbance_estimate
     settle = fp.settle_time_s
     err_sq = cross_sq = err_max = cross_max = 0.0
     n_err = 0
@@ -230,9 +231,22 @@ def run_scenario(
         if gstate.path is None:
             raise RuntimeError(f"{scenario.name}/{method}: the planner found no first waypoint")
         prev = state
-        state, sigma, rec = closed_loop_step(
-            state, sigma, gstate.path, model, allocator, ctrl, dt, t, plant=plant_model, flow=flow, bias=bias
-        )
+        if still:  # the call as before the environment existed (benchmarks.insitu records it)
+            state, sigma, rec = closed_loop_step(state, sigma, gstate.path, model, allocator, ctrl, dt, t)
+        else:
+            state, sigma, rec = closed_loop_step(
+                state,
+                sigma,
+                gstate.path,
+                model,
+                allocator,
+                ctrl,
+                dt,
+                t,
+                plant=plant_model,
+                flow=flow,
+                bias=bias,
+            )
         if disturbance_estimate:
             bias = rec.next_bias
         if process is not None:

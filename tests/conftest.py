@@ -51,6 +51,8 @@ TIERS: dict[str, str] = {
     "test_dashboard_view_model": UNIT,
     "test_duties": UNIT,
     "test_encounters": UNIT,
+    "test_environment": UNIT,
+    "test_environment_loop": INTEGRATION,
     "test_evaluation_checks": UNIT,
     "test_evaluation_evaluate": UNIT,
     "test_evaluation_geometry": UNIT,

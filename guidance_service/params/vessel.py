@@ -48,6 +48,30 @@ class VesselParams:
     Y_r: float = field_spec(_M["Y_r"], unit="kg m/s", doc="sway damping due to yaw rate")
     N_v: float = field_spec(_M["N_v"], unit="kg m/s", doc="yaw damping due to sway")
     N_r: float = field_spec(_M["N_r"], hi=0.0, unit="kg m^2/s", doc="linear yaw damping")
+    # wind load (guidance_service.models.environment.wind_load); the profile's estimates
+    # (docs/environment.md, docs/vessels.md)
+    length_oa_m: float = field_spec(
+        _M["length_oa_m"], lo=0.0, lo_open=True, hi=1000.0, unit="m", doc="L_oa, wind moment arm"
+    )
+    wind_area_frontal_m2: float = field_spec(
+        _M["wind_area_frontal_m2"],
+        lo=0.0,
+        hi=1e5,
+        unit="m^2",
+        doc="A_Fw, frontal projected area above the waterline",
+    )
+    wind_area_lateral_m2: float = field_spec(
+        _M["wind_area_lateral_m2"],
+        lo=0.0,
+        hi=1e6,
+        unit="m^2",
+        doc="A_Lw, lateral projected area above the waterline",
+    )
+    wind_cx: float = field_spec(
+        _M["wind_cx"], lo=0.0, hi=2.0, doc="c_x of C_X = -c_x cos(gamma_rw), Fossen (2021) 10.1"
+    )
+    wind_cy: float = field_spec(_M["wind_cy"], lo=0.0, hi=2.0, doc="c_y of C_Y = c_y sin(gamma_rw)")
+    wind_cn: float = field_spec(_M["wind_cn"], lo=0.0, hi=1.0, doc="c_n of C_N = c_n sin(2 gamma_rw)")
 
 
 @dataclass(frozen=True, slots=True)

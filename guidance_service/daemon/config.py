@@ -404,7 +404,9 @@ class DaemonConfig:
     mavlink: MavlinkConfig = field_spec(MavlinkConfig(), doc="autopilot link")
     control: ControlConfig = field_spec(ControlConfig(), doc="commanding the vessel")
     guidance: GuidanceParams = field_spec(GuidanceParams(), doc="stepwise guidance")
-    workspace: Workspace = field_spec(Workspace(), doc="planning grid (Table 7.2)")
+    workspace: Workspace = field_spec(
+        Workspace(), doc="planning grid (Table 7.2), or mode = follow: one placed per planning step"
+    )
     origin: OriginConfig = field_spec(OriginConfig(), doc="local frame origin")
     mission: MissionConfig = field_spec(MissionConfig(), doc="targets")
     replan: ReplanConfig = field_spec(ReplanConfig(), doc="replanning")
@@ -422,7 +424,7 @@ class DaemonConfig:
         except ValueError as exc:
             raise ParamError("vessel_id", str(exc)) from None
         registry.get(self.guidance.method, "guidance.method")  # a registered planner, else ParamError
-        if self.mission.source == "config":
+        if self.mission.source == "config" and not self.workspace.follows:  # follow: a grid per leg
             for i, (n, e) in enumerate(self.mission.waypoints_m):
                 if not self.workspace.contains(n, e):
                     raise ParamError(

@@ -264,3 +264,66 @@ class EvaluationParams:
 
 FULL_SCALE = EvaluationParams(length_scale=1.0, time_scale=1.0)
 """The literature's thresholds as they are (ships of 100-300 m at 10-15 kn)."""
+
+
+# --------------------------------------------------------------------------- profiles
+
+EVALUATION_PROFILES = ("basin", "small_craft", "ship")
+"""``[evaluation] profile`` of a scenario (:func:`profile_params`)."""
+
+#: small-craft / ship ratio of the passing distances of ../shared/colregs-evaluation.md (100 / 1000 m)
+SMALL_CRAFT_FACTOR = 0.1
+
+
+def small_craft_params(base: EvaluationParams | None = None) -> EvaluationParams:
+    """The small-craft thresholds at length and time scale 1 (a USV of a few metres among ships
+    of 50-200 m, judged at real scale): C1 safe passing 100 m, near miss 50 m, collision 30 m (the
+    small-craft column of the literature); the other ranges that derive from the passing distance
+    (the onset CPA, the onset ring, C3's range, C6's ranges, C9's goal radius) at the same 1/10 of
+    their ship values. Times, angles and fractions are those of ``base`` (default the defaults)."""
+    b = base if base is not None else EvaluationParams()
+    f = SMALL_CRAFT_FACTOR
+    return dataclasses.replace(
+        b,
+        length_scale=1.0,
+        time_scale=1.0,
+        safe_passing_m=100.0,
+        near_miss_m=50.0,
+        collision_m=30.0,
+        risk_cpa_m=100.0,
+        risk_range_m=f * b.risk_range_m,
+        early_range_m=f * b.early_range_m,
+        stand_on_range_m=f * b.stand_on_range_m,
+        stand_on_act_m=f * b.stand_on_act_m,
+        goal_radius_m=f * b.goal_radius_m,
+    )
+
+
+def profile_params(profile: str, own_speed_mps: float) -> EvaluationParams:
+    """The evaluator's parameters of a profile: ``basin`` (the defaults at :func:`basin_scale` for
+    the own-ship speed: the thesis basin), ``small_craft`` (:func:`small_craft_params`, scale 1)
+    or ``ship`` (:data:`FULL_SCALE`). ``ParamError`` naming ``evaluation.profile`` otherwise."""
+    if profile == "basin":
+        return EvaluationParams().scaled(*basin_scale(own_speed_mps=own_speed_mps))
+    if profile == "small_craft":
+        return small_craft_params()
+    if profile == "ship":
+        return FULL_SCALE
+    raise ParamError(
+        "evaluation.profile", f"must be one of {', '.join(EVALUATION_PROFILES)}; got {profile!r}"
+    )
+
+
+@dataclass(frozen=True, slots=True)
+class EvaluationSpec:
+    """``[evaluation]`` of a scenario: which thresholds judge it."""
+
+    profile: str = field_spec(
+        "basin",
+        choices=EVALUATION_PROFILES,
+        doc="basin: ship thresholds scaled onto the 20 m basin at the own-ship speed; small_craft: "
+        "100 / 50 / 30 m at scale 1 (real-size encounters); ship: the ship thresholds at scale 1",
+    )
+
+    def params(self, own_speed_mps: float) -> EvaluationParams:
+        return profile_params(self.profile, own_speed_mps)

@@ -19,6 +19,9 @@ every sharp corner, and the obstacles would be predicted to the wrong place.
 :func:`remaining_time_s` integrates ``max(|p^s| / U, |psi^s| / r_max)`` over the rest of the
 path (``max_yaw_rate_rps``, default the controller's 0.25 rad/s).
 
+**Workspace.** A ``fixed`` workspace is the grid of every step; a ``follow`` one is placed around
+the current waypoint and the target at each step (:func:`step_workspace`).
+
 **Obstacles as columns.** The obstacles are read once per call into an
 :class:`~guidance_service.world.obstacles.ObstacleArrays` and predicted all at once; the
 assessment and the planners compute on its columns (the same floats as ``Obstacle.predicted``),
@@ -71,7 +74,7 @@ from guidance_service.planners import registry
 from guidance_service.planners import stream_function as sf
 from guidance_service.planners.base import PlannerInput, PlannerStep
 from guidance_service.planners.registry import Registration
-from guidance_service.world import Obstacle, OwnShip, Workspace
+from guidance_service.world import Obstacle, OwnShip, Workspace, placement
 from guidance_service.world.obstacles import ObstacleArrays
 
 #: the planners selectable as ``guidance.method`` (:func:`~guidance_service.planners.registry.methods`)
@@ -317,6 +320,20 @@ def _final_leg(
     return alt if alt.reached else None
 
 
+def step_workspace(
+    state: GuidanceState, params: GuidanceParams, workspace: Workspace, current: Point, n_r: int
+) -> Workspace:
+    """The grid of this planning step: ``workspace`` (``mode = "fixed"``), or one placed around
+    ``current`` and the target on the lattice through the first waypoint (``mode = "follow"``,
+    :func:`guidance_service.world.placement.place`)."""
+    if not workspace.follows:
+        return workspace
+    return placement.place(
+        workspace, state.waypoints[0], current, state.target, params.speed_mps, n_r,
+        params.encounter.assessment_range_m,
+    )  # fmt: skip
+
+
 def plan_next(
     state: GuidanceState,
     params: GuidanceParams,
@@ -345,9 +362,10 @@ def plan_next(
     planner = params.planner
     planner_params = planner.params_of(params)
     n_r = planner_params.n_r
-    step_dt = n_r * min(workspace.d_x, workspace.d_y) / params.speed_mps
+    ws = step_workspace(state, params, workspace, current, n_r)
+    step_dt = n_r * min(ws.d_x, ws.d_y) / params.speed_mps
     inp = PlannerInput(
-        workspace=workspace,
+        workspace=ws,
         own=own_then,
         current_waypoint=current,
         target=state.target,

@@ -23,6 +23,25 @@
     [planner.sf]                  # optional overrides of Table 7.4
     vortex = [0.1]
 
+Open water (``docs/open_water.md``)::
+
+    [workspace]
+    mode = "follow"               # a grid per planning step around own ship and the target
+    [origin]                      # geodetic origin of the local NED frame (WGS-84)
+    latitude_deg = 63.44
+    longitude_deg = 10.40
+    [own]
+    start_deg = [63.44, 10.40]    # latitude, longitude: instead of start_m
+    target_deg = [63.458, 10.40]  # instead of target_m
+    [[obstacles]]
+    position_deg = [63.45, 10.41] # instead of position_m
+    [guidance]                    # optional overrides of GuidanceParams (not method, speed, nf, sf)
+    risk_margin_m = 30.0
+    [guidance.encounter]
+    assessment_range_m = 1500.0
+    [evaluation]
+    profile = "small_craft"       # basin (default), small_craft or ship
+
 Unknown keys and bad values raise :class:`~guidance_service.params.ParamError` naming the key.
 The planner tables are validated against the parameter classes of the registered planners
 (:func:`guidance_service.planners.registry.params_types`).
@@ -36,10 +55,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from guidance_service.evaluation.params import EvaluationSpec
+from guidance_service.geodesy import GeodeticOrigin, geodetic_to_ned, ned_to_geodetic
 from guidance_service.params.load import read_toml
 from guidance_service.params.schema import ParamError, field_spec, from_mapping
 from guidance_service.planners import registry
 from guidance_service.world import Obstacle, Workspace
+from guidance_service.world.placement import follow_cell_m, follow_margin_m, follow_workspace
 
 
 @dataclass(frozen=True, slots=True)
@@ -90,13 +112,29 @@ class Scenario:
     planner: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     description: str = ""
     source: str = ""
+    origin: GeodeticOrigin | None = None
+    """``[origin]``: the geodetic origin of the local frame (``*_deg`` keys), or none."""
+    guidance: Mapping[str, Any] = field(default_factory=dict)
+    """The raw ``[guidance]`` overrides of :class:`~guidance_service.guidance.stepwise.GuidanceParams`."""
+    evaluation: EvaluationSpec = field(default_factory=EvaluationSpec)
 
     def obstacles_at(self, t_s: float) -> tuple[Obstacle, ...]:
         """All obstacles at time ``t_s`` (constant-velocity motion from t = 0)."""
         return tuple(o.to_obstacle().predicted(t_s) for o in self.obstacles)
 
 
-_TOP_KEYS = {"name", "description", "duration_s", "workspace", "own", "obstacles", "planner"}
+_TOP_KEYS = {
+    "name", "description", "duration_s", "workspace", "own", "obstacles", "planner", "origin",
+    "guidance", "evaluation",
+}  # fmt: skip
+#: ``[guidance]`` keys a scenario may not set (the method is chosen per run, the speed is
+#: ``own.speed_mps``, the planner tables are ``[planner.*]``)
+_GUIDANCE_RESERVED = ("method", "speed_mps", "nf", "sf")
+#: ``*_deg`` key -> the ``*_m`` key it replaces, per table
+_GEODETIC_KEYS = {
+    "own": {"start_deg": "start_m", "target_deg": "target_m"},
+    "obstacles": {"position_deg": "position_m"},
+}
 
 
 def validate_planner_overrides(planner: Mapping[str, Any]) -> None:
@@ -126,20 +164,26 @@ def scenario_from_mapping(data: Mapping[str, Any], source: str = "") -> Scenario
     if isinstance(duration, bool) or not isinstance(duration, int | float) or not 0 < duration <= 1e6:
         raise ParamError("duration_s", f"must be in (0, 1e6] seconds, got {duration!r}")
     workspace = from_mapping(Workspace, data.get("workspace", {}), "workspace")
+    origin = _origin(data)
+    data = geodetic_to_local(data, origin)
     own = from_mapping(OwnSpec, data.get("own", {}), "own")
     raw_obs = data.get("obstacles", [])
-    if not isinstance(raw_obs, list):
-        raise ParamError("obstacles", "expected an array of tables ([[obstacles]])")
     obstacles = tuple(from_mapping(ObstacleSpec, o, f"obstacles[{i}]") for i, o in enumerate(raw_obs))
     ids = [o.id for o in obstacles]
     dup = {i for i in ids if ids.count(i) > 1}
     if dup:
         raise ParamError("obstacles", f"duplicate obstacle id(s): {', '.join(sorted(dup))}")
-    for key, pt in (("own.start_m", own.start_m), ("own.target_m", own.target_m)):
-        if not workspace.contains(*pt):
-            raise ParamError(key, f"{list(pt)} lies outside the workspace")
+    if workspace.follows:
+        _check_follow(workspace, own, data.get("planner", {}), data.get("guidance", {}))
+    else:
+        for key, pt in (("own.start_m", own.start_m), ("own.target_m", own.target_m)):
+            if not workspace.contains(*pt):
+                raise ParamError(key, f"{list(pt)} lies outside the workspace")
     planner = data.get("planner", {})
     validate_planner_overrides(planner)
+    guidance = data.get("guidance", {})
+    validate_guidance_overrides(guidance)
+    evaluation = from_mapping(EvaluationSpec, data.get("evaluation", {}), "evaluation")
     return Scenario(
         name=name,
         duration_s=float(duration),
@@ -149,7 +193,123 @@ def scenario_from_mapping(data: Mapping[str, Any], source: str = "") -> Scenario
         planner={k: dict(v) for k, v in planner.items()},
         description=description,
         source=source,
+        origin=origin,
+        guidance=_plain(guidance),
+        evaluation=evaluation,
     )
+
+
+def _plain(table: Mapping[str, Any]) -> dict[str, Any]:
+    return {k: (_plain(v) if isinstance(v, Mapping) else v) for k, v in table.items()}
+
+
+def validate_guidance_overrides(guidance: Any) -> None:
+    """Check ``[guidance]`` against :class:`~guidance_service.guidance.stepwise.GuidanceParams`
+    (the keys of :data:`_GUIDANCE_RESERVED` are refused: they have their own place)."""
+    from guidance_service.guidance.stepwise import GuidanceParams
+
+    if not isinstance(guidance, Mapping):
+        raise ParamError("guidance", "expected a table")
+    for key in guidance:
+        if key in _GUIDANCE_RESERVED:
+            where = (
+                "own.speed_mps"
+                if key == "speed_mps"
+                else "--method"
+                if key == "method"
+                else f"[planner.{key}]"
+            )
+            raise ParamError(f"guidance.{key}", f"not settable here: use {where}")
+    from_mapping(GuidanceParams, guidance, "guidance")
+
+
+def _origin(data: Mapping[str, Any]) -> GeodeticOrigin | None:
+    raw = data.get("origin")
+    if raw is None:
+        return None
+    return from_mapping(GeodeticOrigin, raw, "origin")
+
+
+def geodetic_to_local(data: Mapping[str, Any], origin: GeodeticOrigin | None) -> dict[str, Any]:
+    """``data`` with the ``*_deg`` keys (``[latitude, longitude]``) of ``[own]`` and
+    ``[[obstacles]]`` replaced by their ``*_m`` (north, east) through ``origin`` (the tangent plane
+    of :mod:`guidance_service.geodesy`). ``ParamError`` for ``*_deg`` without ``[origin]``, for both
+    keys of a pair, and for a latitude/longitude out of range."""
+    out = dict(data)
+    own = data.get("own")
+    if isinstance(own, Mapping):
+        out["own"] = _local_table(own, _GEODETIC_KEYS["own"], origin, "own")
+    obs = data.get("obstacles")
+    if not isinstance(obs, list):
+        if obs is not None:
+            raise ParamError("obstacles", "expected an array of tables ([[obstacles]])")
+        return out
+    out["obstacles"] = [
+        _local_table(o, _GEODETIC_KEYS["obstacles"], origin, f"obstacles[{i}]")
+        if isinstance(o, Mapping)
+        else o
+        for i, o in enumerate(obs)
+    ]
+    return out
+
+
+def _local_table(
+    table: Mapping[str, Any], keys: Mapping[str, str], origin: GeodeticOrigin | None, prefix: str
+) -> dict[str, Any]:
+    out = dict(table)
+    for deg_key, m_key in keys.items():
+        if deg_key not in table:
+            continue
+        key = f"{prefix}.{deg_key}"
+        if origin is None:
+            raise ParamError(key, "latitude/longitude need an [origin] table")
+        if m_key in table:
+            raise ParamError(key, f"give either {deg_key} or {m_key}, not both")
+        lat, lon = _lat_lon(key, table[deg_key])
+        out[m_key] = list(geodetic_to_ned(origin, lat, lon))
+        del out[deg_key]
+    return out
+
+
+def _lat_lon(key: str, value: Any) -> tuple[float, float]:
+    if not isinstance(value, list | tuple) or len(value) != 2:
+        raise ParamError(key, f"expected [latitude_deg, longitude_deg], got {value!r}")
+    for v in value:
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+            raise ParamError(key, f"expected two finite numbers, got {value!r}")
+    lat, lon = float(value[0]), float(value[1])
+    if not -90.0 <= lat <= 90.0:
+        raise ParamError(key, f"latitude {lat} out of range [-90, 90]")
+    if not -180.0 <= lon <= 180.0:
+        raise ParamError(key, f"longitude {lon} out of range [-180, 180]")
+    return lat, lon
+
+
+def local_to_geodetic(origin: GeodeticOrigin, point_m: tuple[float, float]) -> list[float]:
+    """``[latitude_deg, longitude_deg]`` of a local point (the inverse of the ``*_deg`` keys)."""
+    return list(ned_to_geodetic(origin, point_m[0], point_m[1]))
+
+
+def _check_follow(workspace: Workspace, own: OwnSpec, planner: Any, guidance: Any) -> None:
+    """A following workspace can be placed from the start to the target (its cell count bound)."""
+    from guidance_service.guidance.stepwise import GuidanceParams
+
+    n_r = 1
+    if isinstance(planner, Mapping):
+        for table in planner.values():
+            if isinstance(table, Mapping) and isinstance(table.get("n_r"), int):
+                n_r = max(n_r, table["n_r"])
+    n_r = max(n_r, GuidanceParams().nf.n_r, GuidanceParams().sf.n_r)
+    enc = guidance.get("encounter", {}) if isinstance(guidance, Mapping) else {}
+    rng = enc.get("assessment_range_m") if isinstance(enc, Mapping) else None
+    rng = float(rng) if isinstance(rng, int | float) else GuidanceParams().encounter.assessment_range_m
+    try:
+        d = follow_cell_m(workspace.follow, own.speed_mps, n_r)
+        follow_workspace(
+            own.start_m, own.start_m, own.target_m, d, follow_margin_m(workspace.follow, d, n_r, rng)
+        )
+    except ValueError as exc:
+        raise ParamError("workspace.follow", str(exc)) from None
 
 
 def load_scenario(path: str | Path) -> Scenario:

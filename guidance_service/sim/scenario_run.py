@@ -20,8 +20,9 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
@@ -77,8 +78,11 @@ class ScenarioRun:
 def guidance_params_for(
     scenario: Scenario, method: str, base: GuidanceParams | None = None
 ) -> GuidanceParams:
-    """Guidance parameters for a scenario: defaults (or ``base``) with its ``[planner.*]`` overrides."""
+    """Guidance parameters for a scenario: defaults (or ``base``) with its ``[guidance]`` and
+    ``[planner.*]`` overrides."""
     g = base if base is not None else GuidanceParams()
+    if scenario.guidance:
+        g = from_mapping(GuidanceParams, _merged(to_mapping(g), scenario.guidance), "guidance")
     planners = {}
     for key in registry.params_keys():  # [planner.<key>] over GuidanceParams.<key>
         own = getattr(g, key)
@@ -89,6 +93,14 @@ def guidance_params_for(
     return g
 
 
+def _merged(base: dict[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+    """``base`` with ``over`` applied table by table."""
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merged(out[k], v) if isinstance(v, Mapping) and isinstance(out.get(k), dict) else v
+    return out
+
+
 def _own_ship(state: VesselState) -> OwnShip:
     c, s = math.cos(state.heading_rad), math.sin(state.heading_rad)
     vn = c * state.surge_mps - s * state.sway_mps
@@ -97,9 +109,12 @@ def _own_ship(state: VesselState) -> OwnShip:
 
 
 def evaluation_params_for(scenario: Scenario) -> EvaluationParams:
-    """The evaluator's defaults at the CSE1 basin scale for the scenario's own-ship speed
-    (:func:`~guidance_service.evaluation.params.basin_scale`: 6 NM ring -> 9 m, 12 kn -> speed)."""
-    return EvaluationParams().scaled(*basin_scale(own_speed_mps=scenario.own.speed_mps))
+    """The evaluator's parameters of the scenario's ``[evaluation] profile``: by default the CSE1
+    basin scale for its own-ship speed (:func:`~guidance_service.evaluation.params.basin_scale`:
+    6 NM ring -> 9 m, 12 kn -> speed); ``small_craft``: 100 / 50 / 30 m at scale 1."""
+    if scenario.evaluation.profile == "basin":
+        return EvaluationParams().scaled(*basin_scale(own_speed_mps=scenario.own.speed_mps))
+    return scenario.evaluation.params(scenario.own.speed_mps)
 
 
 def evaluate_records(

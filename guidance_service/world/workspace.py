@@ -6,6 +6,12 @@ spacing ``d_x = L_x / N_x`` and ``d_y = L_y / N_y`` (Table 7.2 prints 0.02 m, wh
 ``center - L/2 + i d`` for ``i = 0..N`` (N + 1 nodes per axis, both edges and the centre
 included), so a 20 m basin has nodes at -10.0, -9.8, ..., 10.0 and the thesis' start and target
 points (e.g. (8, 0), (-8, 0)) are nodes.
+
+``mode = "fixed"`` (the default) plans every step on this grid. ``mode = "follow"`` makes the
+table a rule instead: every planning step gets its own grid around the current waypoint and the
+target, placed by :func:`guidance_service.world.placement.follow_workspace` with the
+:class:`FollowRule` below (``docs/open_water.md``); ``size_m``, ``cells`` and ``center_m`` are then
+unused.
 """
 
 from __future__ import annotations
@@ -14,6 +20,34 @@ import math
 from dataclasses import dataclass
 
 from guidance_service.params.schema import ParamError, field_spec
+
+WORKSPACE_MODES = ("fixed", "follow")
+
+
+@dataclass(frozen=True, slots=True)
+class FollowRule:
+    """How a following workspace is sized (``[workspace.follow]``; 0 = the derived value)."""
+
+    leg_time_s: float = field_spec(
+        5.0,
+        lo=0.0,
+        lo_open=True,
+        hi=600.0,
+        unit="s",
+        doc="time of an n_r-cell step at the path speed: cell d = U leg_time_s / n_r "
+        "(thesis: 0.2 m/s, 5 cells of 0.2 m = 5 s)",
+    )
+    cell_m: float = field_spec(
+        0.0, lo=0.0, hi=10_000.0, unit="m", doc="grid spacing d; 0 = U leg_time_s / n_r"
+    )
+    margin_m: float = field_spec(
+        0.0,
+        lo=0.0,
+        hi=1e6,
+        unit="m",
+        doc="grid beyond the current waypoint and the target on every side; "
+        "0 = max(encounter assessment range, 2 n_r d)",
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -27,10 +61,24 @@ class Workspace:
     center_m: tuple[float, float] = field_spec(
         (0.0, 0.0), length=2, unit="m", doc="centre of the workspace, north and east"
     )
+    mode: str = field_spec(
+        "fixed",
+        choices=WORKSPACE_MODES,
+        doc="fixed: plan on this grid; follow: a grid placed around the current waypoint and the "
+        "target at every planning step (size_m, cells, center_m unused; rule: [workspace.follow])",
+    )
+    follow: FollowRule = field_spec(FollowRule(), doc="sizing rule of mode = follow")
 
     def validate(self) -> None:
         if any(v <= 0 for v in self.size_m):
             raise ParamError("size_m", "both sizes must be > 0")
+        if self.mode not in WORKSPACE_MODES:
+            raise ParamError("mode", f"must be one of {', '.join(WORKSPACE_MODES)}; got {self.mode!r}")
+
+    @property
+    def follows(self) -> bool:
+        """Whether the grid is placed per planning step (``mode = "follow"``)."""
+        return self.mode == "follow"
 
     @property
     def d_x(self) -> float:

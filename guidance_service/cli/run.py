@@ -40,12 +40,26 @@ def add_run(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--method",
         default=ALL,
-        choices=(*METHODS, ALL),
-        help=f"waypoint planner; 'all' runs {', '.join(METHODS)} (default all)",
+        type=_methods,
+        metavar="METHOD[,METHOD...]|all",
+        help=f"waypoint planners, comma-separated ({', '.join(METHODS)}); 'all' runs every one (default all)",
     )
     p.add_argument("--out", default="out/run", metavar="DIR", help="output directory (default out/run)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots (faster)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
+
+
+def _methods(text: str) -> tuple[str, ...]:
+    """``--method``: ``all`` or a comma-separated list of registered methods."""
+    if text == ALL:
+        return tuple(METHODS)
+    names = tuple(m.strip() for m in text.split(","))
+    bad = [m for m in names if m not in METHODS]
+    if bad or not names:
+        raise argparse.ArgumentTypeError(
+            f"unknown method {', '.join(bad) or text!r} (choose from {', '.join(METHODS)}, all)"
+        )
+    return tuple(dict.fromkeys(names))
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -68,7 +82,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         scenarios = [load_scenario(f) for f in files]
     except ParamError as exc:
         parser.error(f"scenario: {exc}")
-    methods = METHODS if args.method == ALL else (args.method,)
+    methods = args.method
     from guidance_service import planners
 
     planners.warm_up()  # compile the kernels now, not inside the first timed planner step

@@ -19,6 +19,7 @@ from guidance_service.evaluation import CheckResult
 from guidance_service.planners import registry
 from guidance_service.sim.records import CSV_COLUMNS, record_row
 from guidance_service.sim.scenario_run import ScenarioRun
+from guidance_service.world import Workspace
 
 
 def _r(x: float, digits: int = 4) -> float | None:
@@ -187,13 +188,26 @@ def write_reports(out_dir: FsPath | str, runs: Sequence[ScenarioRun], plots: boo
     return files
 
 
+def plot_workspace(run: ScenarioRun, cells: int = 160) -> Workspace:
+    """The plotted area: the scenario's grid (``fixed``), or a square of ``cells`` x ``cells``
+    around the track, the start and the target, 10 % larger (``follow``)."""
+    sc = run.scenario
+    if not sc.workspace.follows:
+        return sc.workspace
+    north = [r.state.north_m for r in run.records] + [sc.own.start_m[0], sc.own.target_m[0]]
+    east = [r.state.east_m for r in run.records] + [sc.own.start_m[1], sc.own.target_m[1]]
+    span = 1.1 * max(max(north) - min(north), max(east) - min(east), 1.0)
+    center = (0.5 * (max(north) + min(north)), 0.5 * (max(east) + min(east)))
+    return Workspace(size_m=(span, span), cells=(cells, cells), center_m=center)
+
+
 def _field_at(run: ScenarioRun, t_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, str]:
     """Grid and the potential (NF) or stream function (SF) with the obstacles at ``t_s``."""
     from guidance_service.planners import navigation_function as nf
     from guidance_service.planners import stream_function as sf
     from guidance_service.sim.scenario_run import guidance_params_for
 
-    ws = run.scenario.workspace
+    ws = plot_workspace(run)
     gp = guidance_params_for(run.scenario, run.method)
     north = ws.north_min_m + np.arange(ws.cells[0] + 1) * ws.d_x
     east = ws.east_min_m + np.arange(ws.cells[1] + 1) * ws.d_y
@@ -247,7 +261,7 @@ def plot_run(file: FsPath | str, run: ScenarioRun, marks: int = 6) -> None:
                 xytext=(3, 3),
                 textcoords="offset points",
             )
-        ws = run.scenario.workspace
+        ws = plot_workspace(run)
         ax.set_xlim(ws.east_min_m, ws.east_min_m + ws.size_m[1])
         ax.set_ylim(ws.north_min_m, ws.north_min_m + ws.size_m[0])
         ax.set_aspect("equal")

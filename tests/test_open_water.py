@@ -32,7 +32,9 @@ def _geo(start, tgt, obstacle) -> dict:
         "origin": dict(ORIGIN),
         "workspace": {"mode": "follow"},
         "own": {"start_deg": list(start), "target_deg": list(tgt), "speed_mps": 1.0},
-        "obstacles": [{"id": "a", "position_deg": list(obstacle), "velocity_mps": [0.0, -5.0], "radius_m": 50.0}],
+        "obstacles": [
+            {"id": "a", "position_deg": list(obstacle), "velocity_mps": [0.0, -5.0], "radius_m": 50.0}
+        ],
     }
 
 
@@ -45,7 +47,9 @@ def test_geodetic_keys_round_trip(start, tgt, obs):
     pts = [(lat0 + a, lon0 + b) for a, b in (start, tgt, obs)]
     sc = scenario_from_mapping(_geo(*pts))
     origin = GeodeticOrigin(lat0, lon0)
-    back = [local_to_geodetic(origin, p) for p in (sc.own.start_m, sc.own.target_m, sc.obstacles[0].position_m)]
+    back = [
+        local_to_geodetic(origin, p) for p in (sc.own.start_m, sc.own.target_m, sc.obstacles[0].position_m)
+    ]
     for (lat, lon), (blat, blon) in zip(pts, back, strict=True):
         # within 1 cm: the tangent plane drops the height (down = 0), a few mm at 5 km
         assert abs(lat - blat) * 111_000.0 < 0.01
@@ -66,7 +70,10 @@ def test_geodetic_keys_are_metres_through_the_origin():
         (lambda d: d.pop("origin"), r"own.start_deg: latitude/longitude need an \[origin\]"),
         (lambda d: d["own"].update(start_m=[0.0, 0.0]), "own.start_deg: give either"),
         (lambda d: d["own"].update(target_deg=[95.0, 10.0]), "own.target_deg: latitude 95.0 out of range"),
-        (lambda d: d["obstacles"][0].update(position_deg=[63.4]), r"obstacles\[0\].position_deg: expected \["),
+        (
+            lambda d: d["obstacles"][0].update(position_deg=[63.4]),
+            r"obstacles\[0\].position_deg: expected \[",
+        ),
         (lambda d: d["origin"].update(latitude_deg=91.0), "origin.latitude_deg"),
         (lambda d: d.update(evaluation={"profile": "yacht"}), "evaluation.profile"),
         (lambda d: d.update(guidance={"speed_mps": 2.0}), "guidance.speed_mps: not settable here"),
@@ -84,7 +91,7 @@ def test_bad_open_water_keys_name_the_key(change, key):
 def test_fixed_workspace_still_rejects_a_far_target():
     data = _geo((63.44, 10.40), (63.4579422, 10.40), (63.448934, 10.5030203))
     data["workspace"] = {}
-    with pytest.raises(ParamError, match="own.target_m: .* lies outside the workspace"):
+    with pytest.raises(ParamError, match=r"own\.target_m: .* lies outside the workspace"):
         scenario_from_mapping(data)
 
 
@@ -105,7 +112,7 @@ def test_profiles():
     assert (sc.length_scale, sc.time_scale) == (1.0, 1.0)
     assert (sc.safe_passing_m, sc.near_miss_m, sc.collision_m) == (100.0, 50.0, 30.0)
     assert profile_params("ship", 1.0).safe_passing_m == 1000.0
-    with pytest.raises(ParamError, match="evaluation.profile"):
+    with pytest.raises(ParamError, match=r"evaluation\.profile"):
         profile_params("dinghy", 1.0)
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import pytest
@@ -121,6 +122,8 @@ def test_stepwise_plans_a_far_target_on_one_lattice():
     for w in g.waypoints[1:]:
         assert _on_lattice(w[0], start[0], d) and _on_lattice(w[1], start[1], d)
     dist = [math.dist(g.waypoints[k], target) for k in range(len(g.waypoints))]
-    assert all(b < a for a, b in zip(dist, dist[1:], strict=False))  # every leg closes on the target
+    assert all(b < a for a, b in itertools.pairwise(dist))  # every leg closes on the target
     with pytest.raises(ValueError, match="outside the workspace"):  # the fixed grid could not plan it
-        stepwise.plan_next(stepwise.start(start, target), GuidanceParams(method="nf"), Workspace(), 0.0, own, 0.0, ())
+        stepwise.plan_next(
+            stepwise.start(start, target), GuidanceParams(method="nf"), Workspace(), 0.0, own, 0.0, ()
+        )

@@ -17,6 +17,7 @@ from guidance_service.dashboard.view_model import (
     bezier_polyline,
     encounter_label,
     enum_label,
+    follow_box,
     parse_vessel_key,
     risk_level,
     staleness,
@@ -498,3 +499,29 @@ def test_parse_vessel_key():
 def test_inconsistent_params_name_the_key(kwargs, key):
     with pytest.raises(ParamError, match=key):
         DashboardModel(DashboardParams(**kwargs))
+
+
+# --------------------------------------------------------------------------- following the vessel
+
+
+def test_follow_box_is_centred_on_the_pose_and_holds_the_segment_and_encounter_tracks():
+    pose = {"north_m": 100.0, "east_m": -50.0}
+    box = follow_box(pose, [[130.0, -50.0], [100.0, -70.0]], [(100.0, 200.0, 40.0)], 10.0, 3000.0)
+    assert box == {"center": [100.0, -50.0], "half_m": 290.0}  # the track's far edge: 250 + 40 east
+    assert follow_box(pose, [[101.0, -50.0]], [], 10.0, 3000.0)["half_m"] == 10.0  # the minimum
+    assert follow_box(pose, [[9100.0, -50.0]], [], 10.0, 3000.0)["half_m"] == 3000.0  # the maximum
+    assert follow_box(None, [[1.0, 2.0]], [], 10.0, 3000.0) is None
+
+
+def test_vessel_view_carries_its_follow_box_and_the_span_that_switches_it_on():
+    m = DashboardModel(DashboardParams(follow_span_m=150.0, follow_min_half_m=1.0))
+    m.ingest_message(_plan(), 1.0)
+    m.ingest_message(_state(n=1.0, e=2.0), 1.0)
+    view = m.view(1.5)
+    box = _vessel(view)["follow"]
+    assert box["center"] == [1.0, 2.0]
+    segment = _vessel(view)["plan"]["segment"]
+    assert box["half_m"] >= max(max(abs(n - 1.0), abs(e - 2.0)) for n, e in segment) - 1e-3
+    assert view["params"]["follow_span_m"] == 150.0
+    with pytest.raises(ParamError, match="follow_max_half_m"):
+        DashboardParams(follow_min_half_m=20.0, follow_max_half_m=10.0).validate()

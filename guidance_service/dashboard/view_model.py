@@ -20,6 +20,7 @@ View model (``view(now_s)``; ``tick(now_s)`` is the same with only the new histo
                        segment_index, control_points, segment, age_s} | None,
               "encounters": [{obstacle_id, situation, role, rule, side, distance_m, cpa_m,
                               tcpa_s, risk, level, color, label, ...}],
+              "follow": {center: [n, e], half_m} | None,
               "panel": {mode, autopilot, armed, setpoint_mode, planner, speed_mps,
                         distance_to_target_m, links: [{name, up, age_s, ...}],
                         rejected_tracks, rejected_frames, planner_step_ms, qp_fallbacks,
@@ -32,6 +33,11 @@ Staleness: a vessel whose last ``state`` arrived more than ``stale_after_s`` bef
 is ``stale``, after ``lost_after_s`` ``lost`` (its age is always in the view: never frozen
 silently). A track is ``stale`` after ``track_stale_after_s`` and dropped after
 ``track_drop_after_s`` (by :meth:`DashboardModel.expire`, which :meth:`tick` calls).
+
+Following: when everything shown spans more than ``follow_span_m`` (open water: kilometres of
+track, traffic far away) the map centres on the first live vessel's ``follow`` box
+(:func:`follow_box`: its current segment, next waypoint and the tracks of its encounters) instead
+of fitting everything; in the basin (20 m) it fits everything as before.
 
 History: each vessel keeps its last ``history_points`` positions, a point being appended when
 the vessel moved ``history_min_step_m`` from the previous one. ``history_end`` counts every
@@ -126,6 +132,20 @@ class DashboardParams:
     default_radius_m: float = field_spec(
         1.5, lo=0.0, hi=1e4, unit="m", doc="safety circle of a track whose radius_m is 0 (unknown)"
     )
+    follow_span_m: float = field_spec(
+        200.0,
+        lo=0.0,
+        lo_open=True,
+        hi=1e7,
+        unit="m",
+        doc="the map follows a vessel (its follow box) when everything shown spans more than this",
+    )
+    follow_min_half_m: float = field_spec(
+        10.0, lo=0.0, lo_open=True, hi=1e6, unit="m", doc="follow box: smallest half-width"
+    )
+    follow_max_half_m: float = field_spec(
+        3000.0, lo=0.0, lo_open=True, hi=1e7, unit="m", doc="follow box: largest half-width"
+    )
     vessels_prefix: str = field_spec(DEFAULT_VESSELS_PREFIX, doc="telemetry keys <prefix>/<vessel>/<topic>")
     tracks_prefix: str = field_spec(DEFAULT_TRACKS_PREFIX, doc="track keys <prefix>/<source>/<id>")
 
@@ -137,6 +157,8 @@ class DashboardParams:
             raise ParamError(
                 "track_drop_after_s", f"must be > track_stale_after_s ({self.track_stale_after_s})"
             )
+        if self.follow_max_half_m < self.follow_min_half_m:
+            raise ParamError("follow_max_half_m", f"must be >= follow_min_half_m ({self.follow_min_half_m})")
         if 0.0 < self.vessel_drop_after_s <= self.lost_after_s:
             raise ParamError("vessel_drop_after_s", f"must be 0 or > lost_after_s ({self.lost_after_s})")
         for key in ("vessels_prefix", "tracks_prefix"):
@@ -226,6 +248,28 @@ def bezier_polyline(control_points: list[list[float]], samples: int) -> list[lis
         n, e = curve.position(j / last)
         out.append([_r(n), _r(e)])
     return out
+
+
+def follow_box(
+    pose: Mapping[str, Any] | None,
+    points: list[list[float]],
+    circles: list[tuple[float, float, float]],
+    min_half_m: float,
+    max_half_m: float,
+) -> dict[str, Any] | None:
+    """The area the map shows when it follows a vessel: centred on its pose, half-width the
+    largest distance (per axis) from the pose to ``points`` (its current segment, next waypoint)
+    and to the edge of ``circles`` ``(north, east, radius)`` (its encounters' tracks), clamped to
+    ``[min_half_m, max_half_m]``; ``None`` without a pose."""
+    if pose is None:
+        return None
+    n0, e0 = pose["north_m"], pose["east_m"]
+    half = 0.0
+    for n, e in points:
+        half = max(half, abs(n - n0), abs(e - e0))
+    for n, e, r in circles:
+        half = max(half, abs(n - n0) + r, abs(e - e0) + r)
+    return {"center": [_r(n0), _r(e0)], "half_m": _r(min(max(half, min_half_m), max_half_m), 2)}
 
 
 def _ned(p: pb.NedPoint) -> list[float]:
@@ -609,6 +653,17 @@ class DashboardModel:
             e["color"] = RISK_COLORS[level]
             e["tracked"] = track is not None
             encounters.append(e)
+        circles = []
+        for e in encounters:
+            track = self.tracks.get(e["obstacle_id"])
+            if track is not None and e["level"] != "clear":
+                circles.append((track["north_m"], track["east_m"], track["radius_m"]))
+        ahead = (
+            []
+            if plan is None
+            else [*plan["segment"], *([plan["next_waypoint"]] if plan["next_waypoint"] else [])]
+        )
+        follow = follow_box(pose, ahead, circles, p.follow_min_half_m, p.follow_max_half_m)
         distance_to_target = None
         target = plan["target"] if plan is not None else None
         if pose is not None and target is not None:
@@ -663,6 +718,7 @@ class DashboardModel:
             "history_epoch": v.history_epoch,
             "plan": plan,
             "encounters": encounters,
+            "follow": follow,
             "panel": panel,
         }
 
@@ -705,6 +761,7 @@ class DashboardModel:
                 "stale_after_s": self.params.stale_after_s,
                 "lost_after_s": self.params.lost_after_s,
                 "history_points": keep,
+                "follow_span_m": self.params.follow_span_m,
             },
         }
 

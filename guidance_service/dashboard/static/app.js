@@ -299,10 +299,21 @@
     return { n0, n1, e0, e1 };
   }
 
+  // open water: when everything spans more than follow_span_m, show the first live vessel's follow box
+  function followBounds(view, b) {
+    const span = view.params && view.params.follow_span_m;
+    if (!span || Math.max(b.n1 - b.n0, b.e1 - b.e0) <= span) return b;
+    const v = view.vessels.find((x) => x.status === "live" && x.follow);
+    if (!v) return b;
+    const [n, e] = v.follow.center, h = v.follow.half_m;
+    return { n0: n - h, n1: n + h, e0: e - h, e1: e + h };
+  }
+
   function autoFit(W) {
     if (!S.cam.auto || !S.view) return false;
-    const b = contentBounds(S.view);
-    if (!b) return false;
+    const all = contentBounds(S.view);
+    if (!all) return false;
+    const b = followBounds(S.view, all);
     const pad = 48;
     const spanN = Math.max(b.n1 - b.n0, 4), spanE = Math.max(b.e1 - b.e0, 4);
     const want = Math.min((W.w - 2 * pad) / spanE, (W.h - 2 * pad) / spanN);

@@ -163,3 +163,21 @@ def test_a_two_km_mission_in_process():
     assert run.travelled_m >= 2000.0
     assert run.evaluation.compliant, [c for t in run.evaluation.targets for c in t.checks if not c.passed]
     assert run.min_clearance_m >= 100.0 - 75.0  # the ship's centre at least 100 m away (radius 75)
+
+
+def test_daemon_loop_sails_a_mission_beyond_any_fixed_grid_on_a_following_workspace():
+    """The daemon's loop, position mode, two targets 150 m apart (far outside the 20 m basin grid)
+    at 1 m/s: with ``mode = "follow"`` it plans every leg, passes both targets and arrives."""
+    from guidance_service.daemon import loop as dl
+    from guidance_service.models.cse1 import VesselState
+    from guidance_service.world import Workspace
+    from tests.test_daemon_loop import FakeVessel, mission, params, run
+
+    v = FakeVessel(VesselState(0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+    p = params("position", speed=1.0, workspace=Workspace(mode="follow"))
+    st, outs, _ = run(p, v, mission((150.0, 0.0), (150.0, 150.0)), t_end=800.0)
+    assert st.phase is dl.Phase.ARRIVED
+    assert [s for _, o in outs for s in o.reached] == [1, 2]
+    assert math.dist((v.state.north_m, v.state.east_m), (150.0, 150.0)) <= p.arrival_radius_m
+    wps = st.tracking.guidance.waypoints
+    assert len(wps) > 50  # n_r cells of 1 m a leg, not one leg per target

@@ -38,7 +38,7 @@ class FollowRule:
         "(thesis: 0.2 m/s, 5 cells of 0.2 m = 5 s)",
     )
     cell_m: float = field_spec(
-        0.0, lo=0.0, hi=10_000.0, unit="m", doc="grid spacing d; 0 = U leg_time_s / n_r"
+        0.0, lo=0.0, hi=10_000.0, unit="m", doc="grid spacing d; 0 = U leg_time_s / n_r rounded to 1/64 m"
     )
     margin_m: float = field_spec(
         0.0,

@@ -278,9 +278,11 @@ SMALL_CRAFT_FACTOR = 0.1
 def small_craft_params(base: EvaluationParams | None = None) -> EvaluationParams:
     """The small-craft thresholds at length and time scale 1 (a USV of a few metres among ships
     of 50-200 m, judged at real scale): C1 safe passing 100 m, near miss 50 m, collision 30 m (the
-    small-craft column of the literature); the other ranges that derive from the passing distance
-    (the onset CPA, the onset ring, C3's range, C6's ranges, C9's goal radius) at the same 1/10 of
-    their ship values. Times, angles and fractions are those of ``base`` (default the defaults)."""
+    small-craft column of the literature); the ranges that derive from the passing distance (the
+    onset CPA, C3's range, C6's ranges, C9's goal radius) at the same 1/10 of their ship values.
+    The onset ring ``risk_range_m`` stays 12 NM: it follows from the onset TCPA (a time, unscaled)
+    and the traffic's speed, which are ship values whatever own ship's size. Times, angles and
+    fractions are those of ``base`` (default the defaults)."""
     b = base if base is not None else EvaluationParams()
     f = SMALL_CRAFT_FACTOR
     return dataclasses.replace(
@@ -291,7 +293,6 @@ def small_craft_params(base: EvaluationParams | None = None) -> EvaluationParams
         near_miss_m=50.0,
         collision_m=30.0,
         risk_cpa_m=100.0,
-        risk_range_m=f * b.risk_range_m,
         early_range_m=f * b.early_range_m,
         stand_on_range_m=f * b.stand_on_range_m,
         stand_on_act_m=f * b.stand_on_act_m,

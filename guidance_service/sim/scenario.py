@@ -173,16 +173,16 @@ def scenario_from_mapping(data: Mapping[str, Any], source: str = "") -> Scenario
     dup = {i for i in ids if ids.count(i) > 1}
     if dup:
         raise ParamError("obstacles", f"duplicate obstacle id(s): {', '.join(sorted(dup))}")
-    if workspace.follows:
-        _check_follow(workspace, own, data.get("planner", {}), data.get("guidance", {}))
-    else:
-        for key, pt in (("own.start_m", own.start_m), ("own.target_m", own.target_m)):
-            if not workspace.contains(*pt):
-                raise ParamError(key, f"{list(pt)} lies outside the workspace")
     planner = data.get("planner", {})
     validate_planner_overrides(planner)
     guidance = data.get("guidance", {})
     validate_guidance_overrides(guidance)
+    if workspace.follows:
+        _check_follow(workspace, own, planner, guidance)
+    else:
+        for key, pt in (("own.start_m", own.start_m), ("own.target_m", own.target_m)):
+            if not workspace.contains(*pt):
+                raise ParamError(key, f"{list(pt)} lies outside the workspace")
     evaluation = from_mapping(EvaluationSpec, data.get("evaluation", {}), "evaluation")
     return Scenario(
         name=name,
@@ -290,24 +290,25 @@ def local_to_geodetic(origin: GeodeticOrigin, point_m: tuple[float, float]) -> l
     return list(ned_to_geodetic(origin, point_m[0], point_m[1]))
 
 
-def _check_follow(workspace: Workspace, own: OwnSpec, planner: Any, guidance: Any) -> None:
-    """A following workspace can be placed from the start to the target (its cell count bound)."""
+def _check_follow(
+    workspace: Workspace, own: OwnSpec, planner: Mapping[str, Any], guidance: Mapping[str, Any]
+) -> None:
+    """A following workspace can be placed from the start to the target within the cell bound
+    (with the finest grid any planner's ``n_r`` gives); ``planner`` and ``guidance`` validated."""
     from guidance_service.guidance.stepwise import GuidanceParams
 
-    n_r = 1
-    if isinstance(planner, Mapping):
-        for table in planner.values():
-            if isinstance(table, Mapping) and isinstance(table.get("n_r"), int):
-                n_r = max(n_r, table["n_r"])
-    n_r = max(n_r, GuidanceParams().nf.n_r, GuidanceParams().sf.n_r)
-    enc = guidance.get("encounter", {}) if isinstance(guidance, Mapping) else {}
-    rng = enc.get("assessment_range_m") if isinstance(enc, Mapping) else None
-    rng = float(rng) if isinstance(rng, int | float) else GuidanceParams().encounter.assessment_range_m
+    g = from_mapping(GuidanceParams, guidance, "guidance")
+    rings = [
+        from_mapping(cls, planner.get(name, {}), f"planner.{name}").n_r
+        for name, cls in registry.params_types().items()
+        if hasattr(cls, "n_r")
+    ]
+    n_r = max(rings, default=1)
+    rng = g.encounter.assessment_range_m
     try:
         d = follow_cell_m(workspace.follow, own.speed_mps, n_r)
-        follow_workspace(
-            own.start_m, own.start_m, own.target_m, d, follow_margin_m(workspace.follow, d, n_r, rng)
-        )
+        margin = follow_margin_m(workspace.follow, d, n_r, rng)
+        follow_workspace(own.start_m, own.start_m, own.target_m, d, margin)
     except ValueError as exc:
         raise ParamError("workspace.follow", str(exc)) from None
 

@@ -113,6 +113,35 @@ def test_scenario_run_with_a_mismatched_plant_is_seeded_and_reported():
     assert t["path_deviation"]["samples"] > 100 and t["path_deviation"]["rms_m"] <= t["rms_position_error_m"]
 
 
+def _brute_deviation(run, settle_time_s: float = 10.0, step_m: float = 0.02) -> tuple[float, float]:
+    """Oracle of ``path_deviation``: every position against every segment of the same polyline."""
+    import numpy as np
+
+    path = run.guidance.path
+    pts = np.array([(r.state.north_m, r.state.east_m) for r in run.records if r.t_s >= settle_time_s])
+    per = max(8, math.ceil(path.length() / max(path.n_segments, 1) / step_m))
+    sig = np.linspace(0.0, path.end_sigma, path.n_segments * per + 1)
+    poly = np.array([(s.north_m, s.east_m) for s in (path.sample(float(x)) for x in sig)])
+    a, ab = poly[:-1], poly[1:] - poly[:-1]
+    q = pts[:, None, :]
+    t = np.clip(((q - a) * ab).sum(axis=2) / np.maximum((ab * ab).sum(axis=1), 1e-18), 0.0, 1.0)
+    d = q - (a + t[..., None] * ab)
+    best = np.sqrt((d * d).sum(axis=2).min(axis=1))
+    return float(np.sqrt(np.mean(best * best))), float(best.max())
+
+
+def test_path_deviation_equals_the_all_segments_oracle():
+    from guidance_service.sim.report import path_deviation
+
+    sc = load_scenario("bundled:thesis/03_crossing.toml")
+    run = run_scenario(sc, "sf", environment=EnvironmentParams(current_mps=(0.05, 0.0)))
+    dev = path_deviation(run)
+    rms, mx = _brute_deviation(run)
+    assert dev["samples"] > 100
+    # the report rounds to 0.1 mm
+    assert dev["rms_m"] == pytest.approx(rms, abs=6e-5) and dev["max_m"] == pytest.approx(mx, abs=6e-5)
+
+
 def _cli(*args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
         [sys.executable, "-m", "guidance_service.cli.sim", "run", *args],

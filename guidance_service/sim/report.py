@@ -14,12 +14,14 @@ from pathlib import Path as FsPath
 from typing import Any
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from guidance_service.evaluation import CheckResult
 from guidance_service.params.schema import to_mapping
 from guidance_service.planners import registry
 from guidance_service.sim.records import CSV_COLUMNS, record_row
 from guidance_service.sim.scenario_run import ScenarioRun
+from guidance_service.world import Workspace
 
 
 def _r(x: float, digits: int = 4) -> float | None:
@@ -56,16 +58,18 @@ def path_deviation(run: ScenarioRun, settle_time_s: float = 10.0, step_m: float 
     per = max(8, math.ceil(path.length() / max(n_seg, 1) / step_m))
     sig = np.linspace(0.0, path.end_sigma, n_seg * per + 1)
     poly = np.array([(smp.north_m, smp.east_m) for smp in (path.sample(float(x)) for x in sig)])
-    a, b = poly[:-1], poly[1:]
-    ab = b - a
-    ab2 = np.maximum((ab * ab).sum(axis=1), 1e-18)
     p = np.array(pts)
-    best = np.empty(len(p))
-    for i0 in range(0, len(p), 256):
-        q = p[i0 : i0 + 256, None, :]
-        t = np.clip(((q - a) * ab).sum(axis=2) / ab2, 0.0, 1.0)
-        d = q - (a + t[..., None] * ab)
-        best[i0 : i0 + 256] = np.sqrt((d * d).sum(axis=2).min(axis=1))
+    # nearest polyline vertex (k-d tree), then the projection on its two segments: the distance to
+    # the polyline within step_m / 2, in O((N + M) log M) for N positions and M vertices
+    _, k = cKDTree(poly).query(p)
+    best = np.full(len(p), np.inf)
+    for lo in (k - 1, k):
+        lo = np.clip(lo, 0, len(poly) - 2)
+        a, b = poly[lo], poly[lo + 1]
+        ab = b - a
+        t = np.clip(((p - a) * ab).sum(axis=1) / np.maximum((ab * ab).sum(axis=1), 1e-18), 0.0, 1.0)
+        d = p - (a + t[:, None] * ab)
+        best = np.minimum(best, np.sqrt((d * d).sum(axis=1)))
     return {
         "rms_m": _r(float(np.sqrt(np.mean(best * best)))),
         "max_m": _r(float(best.max())),
@@ -276,13 +280,26 @@ def write_reports(out_dir: FsPath | str, runs: Sequence[ScenarioRun], plots: boo
     return files
 
 
+def plot_workspace(run: ScenarioRun, cells: int = 160) -> Workspace:
+    """The plotted area: the scenario's grid (``fixed``), or a square of ``cells`` x ``cells``
+    around the track, the start and the target, 10 % larger (``follow``)."""
+    sc = run.scenario
+    if not sc.workspace.follows:
+        return sc.workspace
+    north = [r.state.north_m for r in run.records] + [sc.own.start_m[0], sc.own.target_m[0]]
+    east = [r.state.east_m for r in run.records] + [sc.own.start_m[1], sc.own.target_m[1]]
+    span = 1.1 * max(max(north) - min(north), max(east) - min(east), 1.0)
+    center = (0.5 * (max(north) + min(north)), 0.5 * (max(east) + min(east)))
+    return Workspace(size_m=(span, span), cells=(cells, cells), center_m=center)
+
+
 def _field_at(run: ScenarioRun, t_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, str]:
     """Grid and the potential (NF) or stream function (SF) with the obstacles at ``t_s``."""
     from guidance_service.planners import navigation_function as nf
     from guidance_service.planners import stream_function as sf
     from guidance_service.sim.scenario_run import guidance_params_for
 
-    ws = run.scenario.workspace
+    ws = plot_workspace(run)
     gp = guidance_params_for(run.scenario, run.method)
     north = ws.north_min_m + np.arange(ws.cells[0] + 1) * ws.d_x
     east = ws.east_min_m + np.arange(ws.cells[1] + 1) * ws.d_y
@@ -336,7 +353,7 @@ def plot_run(file: FsPath | str, run: ScenarioRun, marks: int = 6) -> None:
                 xytext=(3, 3),
                 textcoords="offset points",
             )
-        ws = run.scenario.workspace
+        ws = plot_workspace(run)
         ax.set_xlim(ws.east_min_m, ws.east_min_m + ws.size_m[1])
         ax.set_ylim(ws.north_min_m, ws.north_min_m + ws.size_m[0])
         ax.set_aspect("equal")

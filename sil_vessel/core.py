@@ -149,6 +149,8 @@ class SilCore:
         self.internal_errors = 0
         self.battery_used_wh = 0.0
         self.battery_power_w = cfg.battery.idle_power_w
+        self._geo_state: VesselState | None = None
+        self._geo = self.home
 
     # ---- time ---------------------------------------------------------------------------
     @property
@@ -482,12 +484,12 @@ class SilCore:
         if name == "LOCAL_POSITION_NED":
             return [tm.local_position_ned(self.time_boot_ms, s)]
         if name == "GLOBAL_POSITION_INT":
-            geo = tm.ned_to_geodetic(s.north_m, s.east_m, self.origin)
+            geo = self._geodetic()
             return [tm.global_position_int(self.time_boot_ms, s, geo, self.home.altitude_m)]
         if name == "SYS_STATUS":
             return [tm.sys_status(self.counts(), self.battery())]
         if name == "GPS_RAW_INT":
-            geo = tm.ned_to_geodetic(s.north_m, s.east_m, self.origin)
+            geo = self._geodetic()
             return [tm.gps_raw_int(self.time_usec, s, geo)]
         if name == "BATTERY_STATUS":
             return [tm.battery_status(self.battery())]
@@ -511,6 +513,15 @@ class SilCore:
         if name == "NAMED_VALUE_INT":
             return tm.named_value_ints(self.time_boot_ms, self.counts())
         raise KeyError(name)
+
+    def _geodetic(self) -> tm.Geodetic:
+        """The geodetic position of the current state (computed once per state: GLOBAL_POSITION_INT
+        and GPS_RAW_INT of one step share it)."""
+        s = self.state
+        if self._geo_state is not s:
+            self._geo = tm.ned_to_geodetic(s.north_m, s.east_m, self.origin)
+            self._geo_state = s
+        return self._geo
 
     def snapshot(self) -> tuple[int, VesselState, ap.AutopilotState]:
         """``(step_index, state, autopilot state)`` - comparable between runs."""

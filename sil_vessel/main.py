@@ -153,6 +153,40 @@ def _route(endpoints: Sequence[Any], out: list[tuple[int | None, Any]], stats: R
     return n
 
 
+def _route_batched(
+    endpoints: Sequence[Any], out: list[tuple[int | None, Any]], stats: RunStats | None = None
+) -> int:
+    """As :func:`_route`, but each endpoint's messages go in one write of whole frames (in order,
+    :meth:`~guidance_service.mavlink.endpoint.MavlinkEndpoint.send_batch`): lockstep sends the held
+    messages of a sample so, one datagram per link and sample instead of one per message."""
+    per: list[list[Any]] = [[] for _ in endpoints]
+    active = [ep.has_peer for ep in endpoints]
+    for link, msg in out:
+        if link is None:
+            for i, ok in enumerate(active):
+                if ok:
+                    per[i].append(msg)
+        elif link >= 0:
+            per[link].append(msg)
+        else:
+            skip = -1 - link
+            for i, ok in enumerate(active):
+                if ok and endpoints[i].index != skip:
+                    per[i].append(msg)
+    n = 0
+    for ep, msgs in zip(endpoints, per, strict=True):
+        if not msgs:
+            continue
+        failed = ep.send_batch(msgs)
+        n += len(msgs) - len(failed)
+        for msg, exc in failed:
+            if stats is not None:
+                stats.send_errors += 1
+                if stats.send_errors <= 10:
+                    _log.error("cannot send %s: %s", getattr(msg, "get_type", lambda: "?")(), exc)
+    return n
+
+
 def _fds(endpoints: Sequence[Any]) -> list[int]:
     """The readable file descriptors of the endpoints (for a blocking wait)."""
     out = []
@@ -250,8 +284,9 @@ def run_loop(
 ) -> RunStats:
     """Run the I/O loop until ``stop`` is set or ``duration_steps`` steps (0 = forever).
 
-    With ``lockstep`` the step after a lockstep sample waits for its answer (:class:`Lockstep`);
-    what the steps between two samples send is held back and sent with the next sample (at
+    With ``lockstep`` the step after a lockstep sample waits for its answer (:class:`Lockstep`)
+    and the endpoints are read only then (and every 0.1 s of simulated time); what the steps
+    between two samples send is held back and sent with the next sample (at
     most 0.1 s of simulated time later: one wake-up of the controller per sample);
     each step's traffic is published before its telemetry is sent, the pose messages last
     (:func:`~sil_vessel.clock.pose_last`), a sample preceded by the :data:`TRACKS_COUNTER`
@@ -283,7 +318,10 @@ def run_loop(
         pacer.wait_for(core.step_index)
         if lockstep is not None and lockstep.pending is not None:
             _await_answer(lockstep, endpoints, received, stop)
-        else:
+        elif lockstep is None or core.step_index % every == 0:
+            # lockstep between two samples: the controller sent everything before its answer, so
+            # only the other links could have sent since; they are read with the next answer (or
+            # every 0.1 s of simulated time, should the lockstep link stream no samples)
             for ep in endpoints:
                 ep.poll(received)
         if barrier is not None and core.step_index % every == 0:
@@ -334,7 +372,7 @@ def run_loop(
                 out.insert(k, (lockstep.link, counter))
             held.extend(out)
             if held and (sample or core.step_index % every == 0):
-                stats.messages_out += _route(endpoints, held, stats)
+                stats.messages_out += _route_batched(endpoints, held, stats)
                 held.clear()
         elif out:
             stats.messages_out += _route(endpoints, out, stats)

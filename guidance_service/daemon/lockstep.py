@@ -9,7 +9,8 @@ per pose sample: the periodic link work, the track reports the vessel counted (N
 loop step, telemetry, then the answer: the setpoint when it was the last message sent and is
 stamped with the sample's time, else SYSTEM_TIME with ``time_boot_ms`` = the sample's time.
 Between samples the daemon only reads (and, before the vessel is heard, sends the discovery
-heartbeats). Same message sequence in, same commands out, at any host load (``docs/lockstep.md``).
+heartbeats); while it waits for HOLD at shutdown it answers every sample (:func:`answer_sample`).
+Same message sequence in, same commands out, at any host load (``docs/lockstep.md``).
 """
 
 from __future__ import annotations
@@ -39,6 +40,17 @@ class LockstepStats:
 def answer_message(time_boot_ms: int) -> Any:
     """SYSTEM_TIME answering the sample stamped ``time_boot_ms`` (no UNIX time: 0)."""
     return mavlink.MAVLink_system_time_message(0, time_boot_ms & 0xFFFFFFFF)
+
+
+def answer_sample(link: Any) -> bool:
+    """Answer the pose sample the last ``link.poll`` brought (SYSTEM_TIME with its stamp), if any:
+    the shutdown's wait for HOLD, where the vessel must keep stepping to act on the command and
+    report it. True when an answer was sent."""
+    pose = link.pose
+    if not link.new_pose or pose is None:
+        return False
+    link.send(answer_message(round(pose.t_s * 1000.0)))
+    return True
 
 
 def is_answer(msg: Any, time_boot_ms: int) -> bool:

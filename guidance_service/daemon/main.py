@@ -805,6 +805,7 @@ class Daemon:
     # ---- shutdown ---------------------------------------------------------------------
     def _shutdown(self, st: LoopState, reason: str = "signal") -> None:
         """HOLD (and disarm if configured) when commanding, waiting boundedly for the vessel."""
+        from guidance_service.daemon.lockstep import answer_sample
         from guidance_service.daemon.phases import Phase
 
         link = self.vessel
@@ -825,6 +826,8 @@ class Daemon:
         while time.monotonic() < t_end:
             link.wait(0.02)
             link.poll(time.monotonic())
+            if self.lockstep is not None:  # the vessel stops at each sample: let it run to the HOLD
+                answer_sample(link)
             held = link.custom_mode == MODE_HOLD or not commanding
             disarmed = not link.armed or not cfg.control.disarm_on_exit
             if held and disarmed:

@@ -32,6 +32,7 @@ import math
 import re
 import socket
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -99,6 +100,9 @@ class Received:
 
 #: udpin peers kept at most, and the silence after which one is forgotten
 DEFAULT_MAX_PEERS = 8
+#: most bytes of whole frames :meth:`MavlinkEndpoint.send_batch` puts in one write (one UDP
+#: datagram; a MAVLink 2 frame is at most 280 bytes)
+BATCH_MAX_BYTES = 1400
 DEFAULT_PEER_TIMEOUT_S = 10.0
 
 
@@ -392,6 +396,40 @@ class MavlinkEndpoint:
             self.counters.last_error = f"send: {exc}"
             return
         self.counters.frames_out += 1
+
+    def send_batch(self, msgs: Sequence[Any]) -> list[tuple[Any, Exception]]:
+        """Pack ``msgs`` in order as :meth:`send` does (same sequence numbers, same bytes) and
+        write them in as few writes of whole frames as fit :data:`BATCH_MAX_BYTES` (one datagram
+        each on UDP: one wake-up of the peer instead of one per frame). A message that does not
+        pack is left out and returned with its error; a write error is counted as in :meth:`send`."""
+        mav = self.conn.mav
+        failed: list[tuple[Any, Exception]] = []
+        chunk: list[bytes] = []
+        size = 0
+        for m in msgs:
+            try:
+                buf = m.pack(mav)
+            except Exception as exc:
+                failed.append((m, exc))
+                continue
+            if chunk and size + len(buf) > BATCH_MAX_BYTES:
+                self._write_frames(chunk)
+                chunk = []
+                size = 0
+            chunk.append(buf)
+            size += len(buf)
+        if chunk:
+            self._write_frames(chunk)
+        return failed
+
+    def _write_frames(self, frames: list[bytes]) -> None:
+        try:
+            self.conn.write(frames[0] if len(frames) == 1 else b"".join(frames))
+        except OSError as exc:
+            self.counters.send_errors += 1
+            self.counters.last_error = f"send: {exc}"
+            return
+        self.counters.frames_out += len(frames)
 
     def close(self) -> None:
         """Close the connection (idempotent)."""

@@ -3,9 +3,12 @@
 Every member puts its plant step on ``<prefix>/<member_id>`` each barrier period (0.1 s of
 simulated time) and steps on only when every other member has put a step at least as far
 (``members`` in all), so the fleet's simulated clocks stay within one period of each other at
-any speedup, ``max`` included. A wait longer than ``timeout_s`` (``start_timeout_s`` for step
-0, while the others start) is counted in ``timeouts``; after ``MAX_CONSECUTIVE_TIMEOUTS`` in a
-row the barrier counts as broken (a member gone) and no longer waits. ``docs/fleet.md``.
+any speedup, ``max`` included. The put may carry a count (``"<step>:<count>"``: in lockstep,
+the track reports the member puts on Zenoh once it has passed that step, :mod:`sil_vessel.main`);
+:meth:`FleetBarrier.others_count` sums the other members' counts of one step. A wait longer
+than ``timeout_s`` (``start_timeout_s`` for step 0, while the others start) is counted in
+``timeouts``; after ``MAX_CONSECUTIVE_TIMEOUTS`` in a row the barrier counts as broken (a
+member gone) and no longer waits. ``docs/fleet.md``.
 """
 
 from __future__ import annotations
@@ -21,6 +24,8 @@ log = logging.getLogger("sil-vessel")
 
 DEFAULT_PREFIX = "seaguide/sil/clock"
 MAX_CONSECUTIVE_TIMEOUTS = 3
+#: counts kept per member (the others are at most one period apart: a few suffice)
+_KEEP_COUNTS = 8
 
 
 class FleetBarrier:
@@ -45,6 +50,8 @@ class FleetBarrier:
         self.timeout_s = timeout_s
         self.start_timeout_s = start_timeout_s
         self.steps: dict[str, int] = {}
+        #: member -> {step: count} of the recent puts that carried a count
+        self.counts: dict[str, dict[int, int]] = {}
         self.timeouts = 0
         self.waits = 0
         self.broken = False
@@ -56,12 +63,20 @@ class FleetBarrier:
     def _on_sample(self, sample: Any) -> None:  # a Zenoh thread
         try:
             who = str(sample.key_expr).rsplit("/", 1)[1]
-            step = int(sample.payload.to_bytes())
-        except (ValueError, IndexError):
+            text = sample.payload.to_bytes().decode("ascii")
+            step_s, sep, count_s = text.partition(":")
+            step = int(step_s)
+            count = int(count_s) if sep else None
+        except (ValueError, IndexError, UnicodeDecodeError):
             return
         if who == self.member_id:
             return
         with self._cond:
+            if count is not None:
+                recent = self.counts.setdefault(who, {})
+                recent[step] = count
+                if len(recent) > _KEEP_COUNTS:
+                    del recent[min(recent)]
             if step > self.steps.get(who, -1):
                 self.steps[who] = step
                 self._cond.notify_all()
@@ -69,10 +84,16 @@ class FleetBarrier:
     def _ready(self, step: int) -> bool:
         return sum(1 for s in self.steps.values() if s >= step) >= self.members - 1
 
-    def arrive(self, step: int, stop: threading.Event | None = None) -> bool:
-        """Publish ``step`` and wait for the others; False on a timeout (counted) or when ``stop``
-        is set (not counted)."""
-        self._pub.put(str(step).encode())
+    def others_count(self, step: int) -> int:
+        """The sum over the other members of the count each put with ``step`` (0 for a member
+        that put none: a member gone, or one that carries no counts)."""
+        with self._cond:
+            return sum(c.get(step, 0) for c in self.counts.values())
+
+    def arrive(self, step: int, stop: threading.Event | None = None, count: int | None = None) -> bool:
+        """Publish ``step`` (with ``count``, if given) and wait for the others; False on a timeout
+        (counted) or when ``stop`` is set (not counted)."""
+        self._pub.put((str(step) if count is None else f"{step}:{count}").encode())
         if self.broken:
             return False
         timeout = self.start_timeout_s if step == 0 else self.timeout_s

@@ -293,7 +293,13 @@ def run_loop(
     NAMED_VALUE_INT (traffic reports published so far). ``trajectory`` receives
     :data:`TRAJECTORY_HEADER` rows every 0.1 s of simulated time (``repr`` floats: exact).
     ``barrier`` (:class:`~sil_vessel.barrier.FleetBarrier`) is arrived at every 0.1 s of
-    simulated time, after the lockstep answer."""
+    simulated time, after the lockstep answer. A fleet in lockstep (a barrier and lockstep) holds
+    its track reports until the next barrier step, announces how many it has put in all with its
+    arrival there and puts them once the barrier is passed; its lockstep track counter adds the
+    other members' announced totals of the last barrier step passed. A daemon then drains
+    exactly the fleet's reports put at the barrier steps before its sample, whatever the host:
+    they are counted, and the next ones are put only after its vessel has reached the next
+    barrier step, i.e. after the daemon has answered (``docs/fleet.md``)."""
     from guidance_service.mavlink.endpoint import Received
     from guidance_service.world import OwnShip
 
@@ -310,6 +316,11 @@ def run_loop(
     t0 = monotonic()  # after the lockstep start: the factor is the loop's
     every = max(1, core.rate_hz // TRAJECTORY_HZ)
     held: list[tuple[int | None, Any]] = []  # lockstep: sent with the next sample (or 0.1 s)
+    # a fleet in lockstep: the track reports are put on Zenoh at the next barrier step
+    fleet_lockstep = lockstep is not None and barrier is not None and traffic is not None
+    unput: list[Any] = []
+    announced = 0  # reports of this vessel put or held so far (its barrier count)
+    others = 0  # the other members' reports put at the last barrier step passed (their counts)
     if trajectory is not None:
         trajectory.write(TRAJECTORY_HEADER + "\n")
         _trajectory_row(trajectory, core)
@@ -325,7 +336,14 @@ def run_loop(
             for ep in endpoints:
                 ep.poll(received)
         if barrier is not None and core.step_index % every == 0:
-            barrier.arrive(core.step_index, stop)
+            if fleet_lockstep:  # announce the reports held since the last barrier step, then put them
+                barrier.arrive(core.step_index, stop, count=announced)
+                for track in unput:
+                    traffic.publish(track)
+                unput.clear()
+                others = barrier.others_count(core.step_index)
+            else:
+                barrier.arrive(core.step_index, stop)
         if received:
             wall = monotonic()
             stats.messages_in += len(received)
@@ -354,19 +372,29 @@ def run_loop(
         if trajectory is not None and core.step_index % every == 0:
             _trajectory_row(trajectory, core)
         if traffic is not None:
-            own = None
+            tracks = traffic.model.due(core.sim_time_s, origin)
             if publish_own:
                 s = core.state
                 from guidance_service.frames import body_to_ned
 
                 vn, ve = body_to_ned(s.surge_mps, s.sway_mps, s.heading_rad)
                 own = OwnShip(s.north_m, s.east_m, s.heading_rad, vn, ve)
-            traffic.publish_due(core.sim_time_s, origin, own, own_yaw_rate_rps=core.state.yaw_rate_rps)
+                own_track = traffic.model.own_track(
+                    core.sim_time_s, own, yaw_rate_rps=s.yaw_rate_rps, origin=origin
+                )
+                if own_track is not None:
+                    tracks.append(own_track)
+            if fleet_lockstep:
+                unput.extend(tracks)
+                announced += len(tracks)
+            else:
+                for track in tracks:
+                    traffic.publish(track)
         if lockstep is not None:
             out = pose_last(out)
             sample = lockstep.sent(out)
             if sample:
-                n = traffic.published if traffic is not None else 0
+                n = (traffic.published if traffic is not None else 0) + others
                 counter = named_value_int(core.time_boot_ms, TRACKS_COUNTER, n)
                 k = next(i for i, (d, m) in enumerate(out) if d == lockstep.link and _is_pose(m))
                 out.insert(k, (lockstep.link, counter))

@@ -4,7 +4,8 @@ Units: the ``[[vessels]]`` format (errors name the key), the per-vessel scenario
 ``sil-vessel`` reads, the judge on trajectories with known geometry. Integration: two
 :class:`~sil_vessel.barrier.FleetBarrier` members on one loopback Zenoh session. SIL: the head-on
 fleet scenario in lockstep at ``--speedup max``: both vessels reach without collision, each
-daemon saw the other vessel as a track and the evaluator judged each against the other.
+daemon saw the other vessel as a track and the evaluator judged each against the other; run
+again beside a CPU-burning process, the trajectory CSVs are byte-identical.
 """
 
 from __future__ import annotations
@@ -112,8 +113,14 @@ def test_fleet_barrier_members_wait_for_each_other_and_time_out_alone():
         assert b.arrive(0) is True
         th.join(10.0)
         assert got == {"a": True} and a.timeouts == b.timeouts == 0
+        th = threading.Thread(target=lambda: got.setdefault("b", b.arrive(10, count=7)))
+        th.start()
+        assert a.arrive(10, count=3) is True
+        th.join(10.0)
+        assert got["b"] is True and a.others_count(10) == 7 and b.others_count(10) == 3
+        assert a.others_count(0) == 0  # a put without a count counts nothing
         for k in range(MAX_CONSECUTIVE_TIMEOUTS):
-            assert a.arrive(10 * (k + 1)) is False
+            assert a.arrive(10 * (k + 2)) is False
         assert a.timeouts == MAX_CONSECUTIVE_TIMEOUTS and a.broken
         stop = threading.Event()
         stop.set()
@@ -125,8 +132,11 @@ def test_fleet_barrier_members_wait_for_each_other_and_time_out_alone():
 
 
 @pytest.mark.sil
-@pytest.mark.timeout(300)
-def test_sil_fleet_head_on_both_reach_without_collision_each_seeing_the_other(tmp_path):
+@pytest.mark.timeout(480)
+def test_sil_fleet_head_on_both_reach_without_collision_each_seeing_the_other_the_same_under_load(tmp_path):
+    import subprocess
+    import sys
+
     from sil_vessel.harness.fleet import main
 
     status = main(["--scenario", str(FLEET[0]), "--out", str(tmp_path), "--lockstep"])
@@ -145,3 +155,18 @@ def test_sil_fleet_head_on_both_reach_without_collision_each_seeing_the_other(tm
         assert (tmp_path / f"{vid}.png").stat().st_size > 0
         assert (tmp_path / f"{vid}.csv").read_text().startswith("t_s,north_m")
     assert "| alpha |" in (tmp_path / "report.md").read_text()
+    # the same run again beside a CPU-burning process: the same trajectories, bit for bit
+    burner = subprocess.Popen(
+        [sys.executable, "-c", "import time\nt = time.monotonic() + 240\nwhile time.monotonic() < t: pass"]
+    )
+    try:
+        again = tmp_path / "again"
+        assert main(["--scenario", str(FLEET[0]), "--out", str(again), "--lockstep"]) == 0
+    finally:
+        burner.kill()
+        burner.wait(timeout=10)
+    for vid in ("alpha", "bravo"):
+        first, second = ((d / f"{vid}.csv").read_bytes() for d in (tmp_path, again))
+        assert first.count(b"\n") > 900 and second == first  # ends at the last arrival: > 90 s each
+        lock = json.loads((again / f"{vid}.summary.json").read_text())["lockstep"]
+        assert lock["tracks_timeouts"] == 0 and lock["tracks_waits"] > 0  # the fleet's reports counted

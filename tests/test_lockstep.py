@@ -102,6 +102,34 @@ def test_the_answer_is_system_time_stamped_with_the_sample():
     assert m.get_type() == "SYSTEM_TIME" and m.time_boot_ms == 12_345 and m.time_unix_usec == 0
 
 
+def test_a_batch_goes_in_few_datagrams_of_whole_frames_as_send_packs_them_and_a_bad_frame_left_out():
+    import socket
+
+    from guidance_service.mavlink.endpoint import BATCH_MAX_BYTES, MavlinkEndpoint
+
+    sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sink.bind(("127.0.0.1", 0))
+    sink.settimeout(5.0)
+    ep = MavlinkEndpoint.open(0, f"udpout:127.0.0.1:{sink.getsockname()[1]}", 1, 1)
+    try:
+        good = [_local(10 * i) for i in range(40)]
+        bad = mavlink.MAVLink_heartbeat_message(300, 3, 0, 0, 4, 3)  # type out of its uint8 range
+        failed = ep.send_batch([*good[:20], bad, *good[20:]])
+        assert [m for m, _ in failed] == [bad]
+        frame = len(_local(0).pack(mavlink.MAVLink(None, 1, 1)))
+        per = BATCH_MAX_BYTES // frame
+        datagrams = [sink.recv(65535) for _ in range(math.ceil(40 / per))]
+        assert all(len(d) <= BATCH_MAX_BYTES and len(d) % frame == 0 for d in datagrams)
+        parser = mavlink.MAVLink(None)
+        got = [m for d in datagrams for m in parser.parse_buffer(d) or []]
+        assert [m.time_boot_ms for m in got] == [m.time_boot_ms for m in good]
+        assert b"".join(datagrams) == b"".join(m.pack(ep.conn.mav) for m in good)  # the bytes of send()
+        assert ep.counters.frames_out == 40
+    finally:
+        ep.close()
+        sink.close()
+
+
 # --------------------------------------------------------------------------- end to end
 
 REPO = Path(__file__).resolve().parents[1]

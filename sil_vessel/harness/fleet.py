@@ -442,6 +442,8 @@ def run_fleet(
                 "mission.settle_s": 0.3,
                 "clock.lockstep": lockstep,
                 "logging.level": "info",
+                # lockstep: each vessel's sil-vessel reports it (counted, deterministic), not its daemon
+                **({"telemetry.own_track_hz": 0.0} if lockstep else {}),
                 **dict(daemon_overrides or {}),
             }
             cfg = daemon_config(
@@ -461,8 +463,12 @@ def run_fleet(
             sc_file = out / f"{v.id}.scenario.toml"
             sc_file.write_text(vessel_scenario_toml(v.scenario, with_traffic=i == 0), encoding="utf-8")
             sil_cfg = out / f"{v.id}.sil.toml"
+            own = ""
+            if lockstep:
+                radius = cfg.telemetry.own_radius_m
+                own = f'publish_own = true\nown_track_id = "{v.id}"\nown_radius_m = {radius!r}\n'
             sil_cfg.write_text(
-                '[zenoh]\nmode = "client"\n[traffic]\nstagger = false\n'
+                f'[zenoh]\nmode = "client"\n[traffic]\nstagger = false\n{own}'
                 f'[sim]\nbarrier_members = {n}\nbarrier_id = "{v.id}"\n',
                 encoding="utf-8",
             )
@@ -510,10 +516,12 @@ def run_fleet(
         for p in reversed(procs):
             if p not in daemons.values() and p not in sils.values():
                 p.stop()
-    return _finish(fleet, out, cfg, time.monotonic() - t0, error, dash_url)
+    return _finish(fleet, out, cfg, time.monotonic() - t0, error, dash_url, lockstep)
 
 
-def _finish(fleet: Fleet, out: Path, cfg: Any, wall_s: float, error: str, dash_url: str) -> FleetRun:
+def _finish(
+    fleet: Fleet, out: Path, cfg: Any, wall_s: float, error: str, dash_url: str, lockstep: bool = False
+) -> FleetRun:
     summaries: dict[str, dict[str, Any]] = {}
     trajectories: dict[str, list[Sample]] = {}
     for v in fleet.vessels:
@@ -530,6 +538,10 @@ def _finish(fleet: Fleet, out: Path, cfg: Any, wall_s: float, error: str, dash_u
     if len(trajectories) < len(fleet.vessels) or cfg is None:
         return run
     arrived = {vid: s.get("arrived_t_s") if s.get("arrived") else None for vid, s in summaries.items()}
+    if lockstep and arrived and all(a is not None for a in arrived.values()):
+        # the processes are stopped some wall time after the last arrival: the run ends there
+        t_end = max(float(a) for a in arrived.values() if a is not None)
+        trajectories = {vid: [s for s in tr if s.t_s <= t_end + 1e-9] for vid, tr in trajectories.items()}
     try:
         radius = cfg.control.arrival_radius_m
         results = judge(fleet, trajectories, arrived, radius, cfg.telemetry.own_radius_m)

@@ -7,7 +7,8 @@ at ``mavlink.heartbeat_hz``, every 0.05 s until the vessel is first heard. The v
 HEARTBEAT. A new *epoch* starts at the first HEARTBEAT, when the link comes back after
 ``timeouts.link_lost_s`` of silence, and at a vessel reboot; at each epoch the streams and
 origins are requested again (repeated every ``timeouts.command_retry_s`` while the pose arrives
-below 80 % of the control rate, at most 5 times) and the vessel mission is downloaded again.
+below 80 % of the control rate, at most 5 times; in lockstep, with the streams it never reads
+switched off) and the vessel mission is downloaded again.
 The mission is also downloaded again when MISSION_CURRENT's ``total`` changes, when the vessel
 says "Flight plan received", or every ``mission.refresh_interval_s``.
 
@@ -63,6 +64,10 @@ MAV_STATE_EMERGENCY = 6
 MAV_MODE_FLAG_SAFETY_ARMED = 128
 MAV_RESULT_ACCEPTED = 0
 STREAM_REQUESTS_PER_EPOCH = 5
+#: telemetry streams of an ArduPilot-like vessel the link does not read (SYS_STATUS, GPS_RAW_INT,
+#: SERVO_OUTPUT_RAW, VFR_HUD, BATTERY_STATUS, EXTENDED_SYS_STATE, NAMED_VALUE_INT,
+#: ACTUATOR_OUTPUT_STATUS); in lockstep they are switched off at each stream request
+UNREAD_STREAMS = (1, 24, 36, 74, 147, 245, 252, 375)
 FLIGHT_PLAN_TEXT = "flight plan received"
 DISCOVERY_PERIOD_S = 0.05
 #: NAMED_VALUE_INT of a lockstep simulator: its traffic reports published so far
@@ -468,11 +473,15 @@ class VesselLink:
 
     def _request_streams(self) -> None:
         p = self.poses
-        self._send_all(
-            commands.stream_requests(
-                self.target, self.stream_rate_hz, p.source, p.global_used, self.use_vessel_mission
-            )
+        requests = commands.stream_requests(
+            self.target, self.stream_rate_hz, p.source, p.global_used, self.use_vessel_mission
         )
+        if self.cfg.clock.lockstep:  # the simulator: the streams the link never reads, off
+            requests += [
+                commands.command_long(self.target, commands.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, -1)
+                for msg_id in UNREAD_STREAMS
+            ]
+        self._send_all(requests)
 
     # ---- commands ---------------------------------------------------------------------
     def send_mode(self, custom_mode: int) -> None:

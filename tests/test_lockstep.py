@@ -102,6 +102,21 @@ def test_the_answer_is_system_time_stamped_with_the_sample():
     assert m.get_type() == "SYSTEM_TIME" and m.time_boot_ms == 12_345 and m.time_unix_usec == 0
 
 
+def test_at_shutdown_a_new_sample_is_answered_with_its_stamp_and_nothing_else_is():
+    from types import SimpleNamespace
+
+    from guidance_service.daemon.lockstep import answer_sample
+
+    sent = []
+    link = SimpleNamespace(pose=SimpleNamespace(t_s=12.345), new_pose=True, send=sent.append)
+    assert answer_sample(link) is True
+    assert [(m.get_type(), m.time_boot_ms) for m in sent] == [("SYSTEM_TIME", 12_345)]
+    link.new_pose = False  # no new sample since the last poll: no answer
+    assert answer_sample(link) is False and len(sent) == 1
+    link.new_pose, link.pose = True, None
+    assert answer_sample(link) is False and len(sent) == 1
+
+
 def test_a_batch_goes_in_few_datagrams_of_whole_frames_as_send_packs_them_and_a_bad_frame_left_out():
     import socket
 

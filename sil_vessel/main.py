@@ -36,7 +36,7 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, TextIO
 
@@ -113,6 +113,8 @@ class RunStats:
     lockstep_timeouts: int = 0
     lockstep_wait_s: float = 0.0
     send_errors: int = 0
+    untrusted_ignored: int = 0
+    """Frames accepted unsigned while signing is on (the allow-list): never handled."""
 
     @property
     def realtime_factor(self) -> float:
@@ -187,6 +189,38 @@ def _route_batched(
     return n
 
 
+class LinkTrust:
+    """Which links have a live *controller*: the lockstep start waits for one, and a lockstep
+    answer counts only from a trusted frame.
+
+    A link is live when its endpoint has a peer and, with signing on (the endpoint has a
+    verifier), a *trusted* (signed) frame arrived on it within the endpoint's ``peer_timeout_s``
+    (wall time). A frame accepted unsigned through the allow-list (a HEARTBEAT from a ground
+    station that cannot sign, or a forger) neither makes nor keeps a link live, and is never
+    handled (``untrusted_ignored``), as the daemon never trusts one (docs/security.md). It may
+    still *watch*: telemetry streams to every link with a peer (the allow-list's purpose)."""
+
+    def __init__(self, endpoints: Sequence[Any]) -> None:
+        self.endpoints = endpoints
+        self.signed = [getattr(ep, "verifier", None) is not None for ep in endpoints]
+        self.last_trusted = [-math.inf] * len(endpoints)
+
+    def saw(self, received: Sequence[Any], wall_s: float) -> None:
+        """Note the trusted frames of ``received`` (a list of ``Received``)."""
+        for r in received:
+            if r.trusted:
+                self.last_trusted[r.link] = wall_s
+
+    def live(self, wall_s: float) -> list[bool]:
+        out = []
+        for i, ep in enumerate(self.endpoints):
+            ok = ep.has_peer
+            if ok and self.signed[i]:
+                ok = wall_s - self.last_trusted[i] <= getattr(ep, "peer_timeout_s", math.inf)
+            out.append(ok)
+        return out
+
+
 def _fds(endpoints: Sequence[Any]) -> list[int]:
     """The readable file descriptors of the endpoints (for a blocking wait)."""
     out = []
@@ -214,9 +248,10 @@ def _await_answer(
     endpoints: Sequence[Any],
     received: list[Any],
     stop: threading.Event,
+    keepalive: Callable[[float], Any] | None = None,
 ) -> None:
     """Poll every endpoint into ``received`` until the lockstep link answers the pending sample,
-    the wall-clock timeout passes (counted) or ``stop`` is set."""
+    the wall-clock timeout passes (counted) or ``stop`` is set (``keepalive`` fed meanwhile)."""
     monotonic = time.monotonic
     t0 = monotonic()
     deadline = t0 + lockstep.timeout_s
@@ -227,11 +262,13 @@ def _await_answer(
             ep.poll(received)
         for i in range(seen, len(received)):
             r = received[i]
-            if lockstep.offer(r.link, r.msg):
+            if r.trusted and lockstep.offer(r.link, r.msg):
                 lockstep.waited(monotonic() - t0, timed_out=False)
                 return
         seen = len(received)
         now = monotonic()
+        if keepalive is not None:
+            keepalive(now)
         if now >= deadline or stop.is_set():
             pending = lockstep.pending
             lockstep.waited(now - t0, timed_out=not stop.is_set())
@@ -247,16 +284,25 @@ def _await_answer(
 
 
 def _await_start(
-    lockstep: Lockstep, endpoints: Sequence[Any], traffic: Any, received: list[Any], stop: threading.Event
+    lockstep: Lockstep,
+    endpoints: Sequence[Any],
+    traffic: Any,
+    received: list[Any],
+    stop: threading.Event,
+    keepalive: Callable[[float], Any] | None = None,
 ) -> None:
-    """Lockstep: before step 0, wait (no timeout) until the lockstep link has a peer, then (with
-    traffic) until the track publisher has a matching subscriber, at most ``timeout_s``."""
-    ep = endpoints[lockstep.link]
+    """Lockstep: before step 0, wait (no timeout; ``keepalive`` fed) until the lockstep link is
+    live (:class:`LinkTrust`), then (with traffic) until the track publisher has a matching
+    subscriber, at most ``timeout_s``."""
     fds = _fds(endpoints)
-    while not stop.is_set() and not ep.has_peer:
+    trust = LinkTrust(endpoints)
+    while not stop.is_set() and not trust.live(time.monotonic())[lockstep.link]:
+        if keepalive is not None:
+            keepalive(time.monotonic())
         for e in endpoints:
             e.poll(received)
-        if not ep.has_peer:
+        trust.saw(received, time.monotonic())
+        if not trust.live(time.monotonic())[lockstep.link]:
             _wait_readable(fds, 0.05)
     if traffic is None or stop.is_set():
         return
@@ -281,6 +327,7 @@ def run_loop(
     lockstep: Lockstep | None = None,
     trajectory: TextIO | None = None,
     barrier: Any = None,
+    notifier: Any = None,
 ) -> RunStats:
     """Run the I/O loop until ``stop`` is set or ``duration_steps`` steps (0 = forever).
 
@@ -299,7 +346,9 @@ def run_loop(
     other members' announced totals of the last barrier step passed. A daemon then drains
     exactly the fleet's reports put at the barrier steps before its sample, whatever the host:
     they are counted, and the next ones are put only after its vessel has reached the next
-    barrier step, i.e. after the daemon has answered (``docs/fleet.md``)."""
+    barrier step, i.e. after the daemon has answered (``docs/fleet.md``). ``notifier``
+    (:class:`~guidance_service.daemon.systemd.Notifier`) gets ``keepalive`` every iteration
+    (systemd's ``WatchdogSec``), and while the lockstep start waits for its controller."""
     from guidance_service.mavlink.endpoint import Received
     from guidance_service.world import OwnShip
 
@@ -311,8 +360,9 @@ def run_loop(
     monotonic = time.monotonic
     gc.collect()
     gc.freeze()  # startup objects (numpy, scipy, pymavlink) never need scanning again: shorter GC pauses
+    keepalive = notifier.keepalive if notifier is not None else None
     if lockstep is not None:
-        _await_start(lockstep, endpoints, traffic, received, stop)
+        _await_start(lockstep, endpoints, traffic, received, stop, keepalive)
     t0 = monotonic()  # after the lockstep start: the factor is the loop's
     every = max(1, core.rate_hz // TRAJECTORY_HZ)
     held: list[tuple[int | None, Any]] = []  # lockstep: sent with the next sample (or 0.1 s)
@@ -326,9 +376,11 @@ def run_loop(
         _trajectory_row(trajectory, core)
     pacer.start()
     while not stop.is_set() and (duration_steps <= 0 or core.step_index < duration_steps):
+        if keepalive is not None:
+            keepalive(monotonic())
         pacer.wait_for(core.step_index)
         if lockstep is not None and lockstep.pending is not None:
-            _await_answer(lockstep, endpoints, received, stop)
+            _await_answer(lockstep, endpoints, received, stop, keepalive)
         elif lockstep is None or core.step_index % every == 0:
             # lockstep between two samples: the controller sent everything before its answer, so
             # only the other links could have sent since; they are read with the next answer (or
@@ -348,6 +400,9 @@ def run_loop(
             wall = monotonic()
             stats.messages_in += len(received)
             for r in received:
+                if not r.trusted:
+                    stats.untrusted_ignored += 1
+                    continue
                 out = core.handle(r.link, r.msg, wall)
                 if out:
                     if lockstep is not None:
@@ -516,11 +571,15 @@ def main(argv: Sequence[str] | None = None) -> int:
                 f"{PROG}: ready: sysid {m.system_id}, mavlink {links}; speedup {cfg.sim.speedup}; "
                 f"plant {cfg.sim.plant_rate_hz} Hz; lockstep {'on' if lockstep else 'off'}; "
                 f"signing {'on' if key else 'off'}; "
-                f"scenario {scenario.name if scenario else 'none'}; "
+                f"scenario {scenario.name if scenario else 'none'}; vessel {core.profile.name}; "
                 f"zenoh {'on' if session is not None else 'off'}",
                 file=sys.stderr,
                 flush=True,
             )
+        from guidance_service.daemon.systemd import Notifier
+
+        notifier = Notifier()  # systemd Type=notify: READY=1 now, WATCHDOG=1 from the loop
+        notifier.ready()
         with contextlib.ExitStack() as files:
             traj = None
             if cfg.sim.trajectory_file:
@@ -538,7 +597,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                     session, cfg.sim.barrier_id, cfg.sim.barrier_members, timeout_s=cfg.sim.barrier_timeout_s
                 )
                 files.callback(barrier.close)
-            stats = run_loop(core, endpoints, pacer, traffic, duration_steps, stop, lockstep, traj, barrier)
+            files.callback(notifier.stopping)
+            stats = run_loop(
+                core, endpoints, pacer, traffic, duration_steps, stop, lockstep, traj, barrier, notifier
+            )
         if not args.quiet:
             c = core.counts()
             print(
@@ -546,6 +608,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 f"({stats.realtime_factor:.1f}x), max lag {stats.max_lag_steps:.2f} steps, "
                 f"{stats.late_steps} late steps, in {stats.messages_in}, out {stats.messages_out}, "
                 f"send errors {stats.send_errors}, internal errors {core.internal_errors}, "
+                f"untrusted ignored {stats.untrusted_ignored}, "
                 f"rejected {c}"
                 + (
                     f"; lockstep answered {stats.lockstep_answered}, timeouts {stats.lockstep_timeouts}, "

@@ -18,6 +18,7 @@ from guidance_service.autopilot.records import MissionPlan, PositionSetpoint, Ta
 from guidance_service.control.params import ControllerParams
 from guidance_service.daemon.phases import Phase, Transition
 from guidance_service.encounters.types import Encounter
+from guidance_service.guidance.calls import PlannerCall
 from guidance_service.guidance.stepwise import GuidanceParams, GuidanceState
 from guidance_service.models.cse1 import CSE1_MODEL, Cse1Model
 from guidance_service.paths.path import Path
@@ -69,8 +70,10 @@ class LoopParams:
     def __post_init__(self) -> None:
         if self.setpoint_mode not in ("position", "thrust"):
             raise ValueError(f"setpoint_mode must be position or thrust, got {self.setpoint_mode!r}")
-        if len(self.max_forces_n) != 3 or not all(f > 0.0 and math.isfinite(f) for f in self.max_forces_n):
-            raise ValueError(f"max_forces_n must be three positive numbers, got {self.max_forces_n!r}")
+        if len(self.max_forces_n) != 3 or not all(f >= 0.0 and math.isfinite(f) for f in self.max_forces_n):
+            raise ValueError(f"max_forces_n must be three numbers >= 0, got {self.max_forces_n!r}")
+        if self.setpoint_mode == "thrust" and 0.0 in self.max_forces_n:
+            raise ValueError(f"thrust mode needs every axis actuated, got max_forces_n {self.max_forces_n!r}")
 
     @property
     def engaged_mode(self) -> int:
@@ -85,6 +88,7 @@ class LoopParams:
             guidance=cfg.guidance,
             workspace=cfg.workspace,
             controller=cfg.controller,
+            model=Cse1Model(cfg.vessel.load().model),
             setpoint_mode=cfg.control.setpoint_mode,
             max_forces_n=tuple(cfg.control.max_forces_n),  # type: ignore[arg-type]  # checked: three
             arrival_radius_m=cfg.control.arrival_radius_m,
@@ -139,6 +143,8 @@ class StepOutput:
     events: tuple[Event, ...] = ()
     transitions: tuple[Transition, ...] = ()
     """The phase changes of this step, in order."""
+    planner_calls: tuple[PlannerCall, ...] = ()
+    """The planner calls of this step (at most one), for the recording."""
 
     def then(self, later: StepOutput) -> StepOutput:
         """This output followed by ``later`` in the same step: lists concatenated, the later
@@ -156,6 +162,7 @@ class StepOutput:
             progress_index=later.progress_index if later.progress_index is not None else self.progress_index,
             events=(*self.events, *later.events),
             transitions=(*self.transitions, *later.transitions),
+            planner_calls=(*self.planner_calls, *later.planner_calls),
         )
 
 

@@ -155,6 +155,40 @@ def _route(endpoints: Sequence[Any], out: list[tuple[int | None, Any]], stats: R
     return n
 
 
+def _route_batched(
+    endpoints: Sequence[Any], out: list[tuple[int | None, Any]], stats: RunStats | None = None
+) -> int:
+    """As :func:`_route`, but each endpoint's messages go in one write of whole frames (in order,
+    :meth:`~guidance_service.mavlink.endpoint.MavlinkEndpoint.send_batch`): lockstep sends the held
+    messages of a sample so, one datagram per link and sample instead of one per message."""
+    per: list[list[Any]] = [[] for _ in endpoints]
+    active = [ep.has_peer for ep in endpoints]
+    for link, msg in out:
+        if link is None:
+            for i, ok in enumerate(active):
+                if ok:
+                    per[i].append(msg)
+        elif link >= 0:
+            per[link].append(msg)
+        else:
+            skip = -1 - link
+            for i, ok in enumerate(active):
+                if ok and endpoints[i].index != skip:
+                    per[i].append(msg)
+    n = 0
+    for ep, msgs in zip(endpoints, per, strict=True):
+        if not msgs:
+            continue
+        failed = ep.send_batch(msgs)
+        n += len(msgs) - len(failed)
+        for msg, exc in failed:
+            if stats is not None:
+                stats.send_errors += 1
+                if stats.send_errors <= 10:
+                    _log.error("cannot send %s: %s", getattr(msg, "get_type", lambda: "?")(), exc)
+    return n
+
+
 class LinkTrust:
     """Which links have a live *controller*: the lockstep start waits for one, and a lockstep
     answer counts only from a trusted frame.
@@ -297,15 +331,22 @@ def run_loop(
 ) -> RunStats:
     """Run the I/O loop until ``stop`` is set or ``duration_steps`` steps (0 = forever).
 
-    With ``lockstep`` the step after a lockstep sample waits for its answer (:class:`Lockstep`);
-    what the steps between two samples send is held back and sent with the next sample (at
+    With ``lockstep`` the step after a lockstep sample waits for its answer (:class:`Lockstep`)
+    and the endpoints are read only then (and every 0.1 s of simulated time); what the steps
+    between two samples send is held back and sent with the next sample (at
     most 0.1 s of simulated time later: one wake-up of the controller per sample);
     each step's traffic is published before its telemetry is sent, the pose messages last
     (:func:`~sil_vessel.clock.pose_last`), a sample preceded by the :data:`TRACKS_COUNTER`
     NAMED_VALUE_INT (traffic reports published so far). ``trajectory`` receives
     :data:`TRAJECTORY_HEADER` rows every 0.1 s of simulated time (``repr`` floats: exact).
     ``barrier`` (:class:`~sil_vessel.barrier.FleetBarrier`) is arrived at every 0.1 s of
-    simulated time, after the lockstep answer. ``notifier``
+    simulated time, after the lockstep answer. A fleet in lockstep (a barrier and lockstep) holds
+    its track reports until the next barrier step, announces how many it has put in all with its
+    arrival there and puts them once the barrier is passed; its lockstep track counter adds the
+    other members' announced totals of the last barrier step passed. A daemon then drains
+    exactly the fleet's reports put at the barrier steps before its sample, whatever the host:
+    they are counted, and the next ones are put only after its vessel has reached the next
+    barrier step, i.e. after the daemon has answered (``docs/fleet.md``). ``notifier``
     (:class:`~guidance_service.daemon.systemd.Notifier`) gets ``keepalive`` every iteration
     (systemd's ``WatchdogSec``), and while the lockstep start waits for its controller."""
     from guidance_service.mavlink.endpoint import Received
@@ -325,6 +366,11 @@ def run_loop(
     t0 = monotonic()  # after the lockstep start: the factor is the loop's
     every = max(1, core.rate_hz // TRAJECTORY_HZ)
     held: list[tuple[int | None, Any]] = []  # lockstep: sent with the next sample (or 0.1 s)
+    # a fleet in lockstep: the track reports are put on Zenoh at the next barrier step
+    fleet_lockstep = lockstep is not None and barrier is not None and traffic is not None
+    unput: list[Any] = []
+    announced = 0  # reports of this vessel put or held so far (its barrier count)
+    others = 0  # the other members' reports put at the last barrier step passed (their counts)
     if trajectory is not None:
         trajectory.write(TRAJECTORY_HEADER + "\n")
         _trajectory_row(trajectory, core)
@@ -335,11 +381,21 @@ def run_loop(
         pacer.wait_for(core.step_index)
         if lockstep is not None and lockstep.pending is not None:
             _await_answer(lockstep, endpoints, received, stop, keepalive)
-        else:
+        elif lockstep is None or core.step_index % every == 0:
+            # lockstep between two samples: the controller sent everything before its answer, so
+            # only the other links could have sent since; they are read with the next answer (or
+            # every 0.1 s of simulated time, should the lockstep link stream no samples)
             for ep in endpoints:
                 ep.poll(received)
         if barrier is not None and core.step_index % every == 0:
-            barrier.arrive(core.step_index, stop)
+            if fleet_lockstep:  # announce the reports held since the last barrier step, then put them
+                barrier.arrive(core.step_index, stop, count=announced)
+                for track in unput:
+                    traffic.publish(track)
+                unput.clear()
+                others = barrier.others_count(core.step_index)
+            else:
+                barrier.arrive(core.step_index, stop)
         if received:
             wall = monotonic()
             stats.messages_in += len(received)
@@ -371,25 +427,35 @@ def run_loop(
         if trajectory is not None and core.step_index % every == 0:
             _trajectory_row(trajectory, core)
         if traffic is not None:
-            own = None
+            tracks = traffic.model.due(core.sim_time_s, origin)
             if publish_own:
                 s = core.state
                 from guidance_service.frames import body_to_ned
 
                 vn, ve = body_to_ned(s.surge_mps, s.sway_mps, s.heading_rad)
                 own = OwnShip(s.north_m, s.east_m, s.heading_rad, vn, ve)
-            traffic.publish_due(core.sim_time_s, origin, own, own_yaw_rate_rps=core.state.yaw_rate_rps)
+                own_track = traffic.model.own_track(
+                    core.sim_time_s, own, yaw_rate_rps=s.yaw_rate_rps, origin=origin
+                )
+                if own_track is not None:
+                    tracks.append(own_track)
+            if fleet_lockstep:
+                unput.extend(tracks)
+                announced += len(tracks)
+            else:
+                for track in tracks:
+                    traffic.publish(track)
         if lockstep is not None:
             out = pose_last(out)
             sample = lockstep.sent(out)
             if sample:
-                n = traffic.published if traffic is not None else 0
+                n = (traffic.published if traffic is not None else 0) + others
                 counter = named_value_int(core.time_boot_ms, TRACKS_COUNTER, n)
                 k = next(i for i, (d, m) in enumerate(out) if d == lockstep.link and _is_pose(m))
                 out.insert(k, (lockstep.link, counter))
             held.extend(out)
             if held and (sample or core.step_index % every == 0):
-                stats.messages_out += _route(endpoints, held, stats)
+                stats.messages_out += _route_batched(endpoints, held, stats)
                 held.clear()
         elif out:
             stats.messages_out += _route(endpoints, out, stats)

@@ -141,9 +141,14 @@ def _raise_interrupt(signum: int, frame: Any) -> None:
 
 def _run(args: argparse.Namespace, scenario: Path, out: Path, dashboard: Any) -> int:
     from guidance_service.sim.report import markdown_report, run_summary, write_reports
+    from guidance_service.sim.scenario import load_scenario
     from sil_vessel.harness.run import run_sil_scenario
 
-    links = "  guidance-service (Zenoh peer, loopback) <- MAVLink 2 -> sil-vessel (CSE1 + traffic on Zenoh)"
+    vessel = load_scenario(scenario).vessel_profile
+    links = (
+        "  guidance-service (Zenoh peer, loopback) <- MAVLink 2 -> "
+        f"sil-vessel ({vessel} + traffic on Zenoh)"
+    )
     extra: dict[str, Any] = {}
     overrides: dict[str, Any] = {}
     if dashboard is not None:

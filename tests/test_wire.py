@@ -320,6 +320,14 @@ def test_json_nan_and_infinity_are_rejected_as_non_finite(literal):
     assert err.value.reason == "non_finite" and "east_m" in str(err.value)
 
 
+@pytest.mark.parametrize("field", ["north_m", "east_m", "speed_over_ground_mps", "radius_m", "time_base"])
+def test_json_booleans_are_not_numbers(field):
+    with pytest.raises(WireDecodeError) as err:
+        decode_track(f'{{"id": "x", "{field}": true}}'.encode(), JSON)
+    assert err.value.reason == "json" and field in str(err.value)
+    assert decode_track(f'{{"id": "x", "{field}": 1}}'.encode(), JSON).id == "x"
+
+
 def test_bare_nan_literal_is_not_json():
     with pytest.raises(WireDecodeError) as err:
         decode_track(b'{"id": "x", "east_m": NaN}', JSON)

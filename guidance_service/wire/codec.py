@@ -34,6 +34,7 @@ rejected: a vessel is never dropped because of its navigational status.
 
 from __future__ import annotations
 
+import json
 import math
 from typing import Any, TypeVar
 
@@ -125,10 +126,35 @@ def _parse(message_type: type[M], payload: object, encoding: object) -> M:
         return msg
     try:
         text = data.decode("utf-8")
+        _no_json_booleans(json.loads(text), msg.DESCRIPTOR, "")  # before protobuf warns about them
         json_format.Parse(text, msg, ignore_unknown_fields=False)
+    except WireDecodeError:
+        raise
     except Exception as exc:
         raise WireDecodeError("json", f"{type(exc).__name__}: {str(exc)[:200]}") from None
     return msg
+
+
+def _no_json_booleans(obj: object, descriptor: Any, path: str) -> None:
+    """Raise ``json`` for ``true``/``false`` in a field that is not a bool (protobuf reads them as
+    1/0 in number and enum fields, with only a warning); other shapes are left to the parser."""
+    if not isinstance(obj, dict):
+        return
+    fields = {**descriptor.fields_by_name, **{f.json_name: f for f in descriptor.fields}}
+    for key, value in obj.items():
+        fd = fields.get(key)
+        if fd is None:
+            continue
+        entry = fd.message_type
+        if entry is not None and entry.GetOptions().map_entry:
+            fd, items = entry.fields_by_name["value"], list(value.values()) if isinstance(value, dict) else []
+        else:
+            items = value if isinstance(value, list) else [value]
+        for item in items:
+            if isinstance(item, bool) and fd.type != FieldDescriptor.TYPE_BOOL:
+                raise WireDecodeError("json", f"{path}{key}: a boolean is not a {fd.type} field's value")
+            if fd.message_type is not None:
+                _no_json_booleans(item, fd.message_type, f"{path}{key}.")
 
 
 # --------------------------------------------------------------------------- generic messages

@@ -934,3 +934,38 @@ def test_random_inputs_never_raise_and_behave_as_the_reference_loop(mode, settle
             sp = out.setpoint
             state = VesselState(sp.north_m, sp.east_m, sp.heading_rad, 0.2, 0.0, sp.yaw_rate_rps)
         t = round(t + k["dt"], 9)
+
+
+@dataclass
+class PushedVessel(FakeVessel):
+    """A FakeVessel whose MANUAL plant also feels a constant force towards the east, 1 N (NED)."""
+
+    def advance(self, dt: float) -> None:
+        if not (self.armed and self.mode == dl.MODE_MANUAL and self.last_th is not None):
+            return super().advance(dt)
+        th = self.last_th
+        tau = tuple(x / 1000.0 * m for x, m in zip((th.x, th.y, th.r), self.maxima, strict=True))
+        achieved = self.alloc.allocate(tau).tau_achieved  # type: ignore[arg-type]
+        for _ in range(5):
+            c, s = math.cos(self.state.heading_rad), math.sin(self.state.heading_rad)
+            push = (s * 1.0, c * 1.0, 0.0)  # NED (0, 1.0) in BODY
+            t_b = tuple(a + b for a, b in zip(achieved, push, strict=True))
+            self.state = rk4_step(CSE1_MODEL, self.state, t_b, dt / 5)
+
+
+def _pushed_offset(estimate: bool) -> float:
+    v = PushedVessel(VesselState(8.0, 0.0, math.pi, 0.0, 0.0, 0.0))
+    p = params("thrust")
+    p = replace(p, controller=replace(p.controller, disturbance_estimate=estimate))
+    st, _, trace = run(p, v, mission((-8.0, 0.0)))
+    assert st.phase is dl.Phase.ARRIVED
+    late = [s.east_m for t, s in trace if t > 30.0]
+    return sum(late) / len(late)
+
+
+def test_thrust_mode_disturbance_estimate_removes_the_offset_of_a_steady_push():
+    """The daemon carries the backstepping disturbance estimate between poses (thrust mode): a
+    steady 1 N push towards the east leaves a 4 cm offset without it and almost none with it."""
+    without, with_estimate = _pushed_offset(False), _pushed_offset(True)
+    assert without > 0.02  # pushed off the path (east positive)
+    assert abs(with_estimate) < 0.25 * without

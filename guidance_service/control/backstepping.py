@@ -337,3 +337,16 @@ def check_gains(model: Cse1Model, params: ControllerParams) -> None:
             f"control.k2={params.k2!r}: K2 + sym(D) is not positive definite "
             f"(need (k2_v + {model.d22:g})(k2_r + {model.d33:g}) > {off * off:g})"
         )
+
+
+def next_bias(bias: Vec3, bias_dot: Vec3, dt_s: float, params: ControllerParams) -> Vec3:
+    """``clip(b_hat + b_hat_dot dt, +-disturbance_max)`` (forward Euler, box projection)."""
+    ln, le, lp = params.disturbance_max
+    n = bias[0] + bias_dot[0] * dt_s
+    e = bias[1] + bias_dot[1] * dt_s
+    p = bias[2] + bias_dot[2] * dt_s
+    return (
+        ln if n > ln else (-ln if n < -ln else n),
+        le if e > le else (-le if e < -le else e),
+        lp if p > lp else (-lp if p < -lp else p),
+    )

@@ -31,7 +31,7 @@ from guidance_service.autopilot.records import (
     ThrustSetpoint,
     VesselStatus,
 )
-from guidance_service.control.backstepping import SpeedAssignment, assign_speed, control_law
+from guidance_service.control.backstepping import SpeedAssignment, assign_speed, control_law, next_bias
 from guidance_service.daemon.loop_state import (
     NOTHING,
     Engagement,
@@ -764,8 +764,10 @@ def _control(st: LoopState, p: LoopParams, pose: Pose, moving: bool) -> tuple[Lo
     assert path is not None
     tk = st.tracking
     sigma = tk.sigma
-    if moving and tk.last_pose_t is not None:
+    dt = 0.0
+    if tk.last_pose_t is not None:
         dt = min(max(pose.t_s - tk.last_pose_t, 0.0), p.max_step_s)
+    if moving and dt > 0.0:
         sigma = min(max(sigma + tk.sigma_dot * dt, 0.0), path.end_sigma)
     s = pose.state
     smp = path.sample(sigma)
@@ -776,10 +778,12 @@ def _control(st: LoopState, p: LoopParams, pose: Pose, moving: bool) -> tuple[Lo
         sp = PositionSetpoint(smp.north_m, smp.east_m, xs * sd, ys * sd, smp.heading_rad, ps * sd)
         tk = replace(tk, sigma=sigma, sigma_dot=sd, last_pose_t=pose.t_s, setpoint=sp, thrust=None)
         return replace(st, tracking=tk), StepOutput(setpoint=sp)
-    out = control_law(p.model, s.eta, s.nu, smp, spd, p.controller)
+    estimate = p.controller.disturbance_estimate
+    out = control_law(p.model, s.eta, s.nu, smp, spd, p.controller, tk.bias if estimate else None)
     sd = out.sigma_dot if moving else 0.0
     th = _thrust(out.tau, p.max_forces_n)
-    tk = replace(tk, sigma=sigma, sigma_dot=sd, last_pose_t=pose.t_s, thrust=th, setpoint=None)
+    bias = next_bias(tk.bias, out.bias_dot, dt, p.controller) if estimate else tk.bias
+    tk = replace(tk, sigma=sigma, sigma_dot=sd, last_pose_t=pose.t_s, thrust=th, setpoint=None, bias=bias)
     return replace(st, tracking=tk), StepOutput(thrust=th)
 
 

@@ -229,6 +229,9 @@ class Tracking:
     """Start of the speed assignment's ramp (3.4), pose time."""
     setpoint: PositionSetpoint | None = None
     thrust: ThrustSetpoint | None = None
+    bias: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Thrust mode: the backstepping disturbance estimate ``b_hat`` (NED force, N; yaw moment,
+    N m), integrated between poses when ``control.backstepping.disturbance_estimate`` is on."""
 
 
 @dataclass(frozen=True, slots=True)

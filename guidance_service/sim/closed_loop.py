@@ -37,7 +37,13 @@ from dataclasses import dataclass, field
 from typing import Protocol
 
 from guidance_service.allocation.result import AllocationResult
-from guidance_service.control.backstepping import ControlOutput, assign_speed, check_gains, control_law
+from guidance_service.control.backstepping import (
+    ControlOutput,
+    assign_speed,
+    check_gains,
+    control_law,
+    next_bias,
+)
 from guidance_service.control.params import DEFAULT_CONTROLLER, ControllerParams
 from guidance_service.models.cse1 import CSE1_MODEL, Cse1Model, VesselState
 from guidance_service.models.environment import Flow
@@ -109,19 +115,6 @@ class StepRecord:
 
 
 _ZERO3: Vec3 = (0.0, 0.0, 0.0)
-
-
-def next_bias(bias: Vec3, bias_dot: Vec3, dt_s: float, params: ControllerParams) -> Vec3:
-    """``clip(b_hat + b_hat_dot dt, +-disturbance_max)`` (forward Euler, box projection)."""
-    ln, le, lp = params.disturbance_max
-    n = bias[0] + bias_dot[0] * dt_s
-    e = bias[1] + bias_dot[1] * dt_s
-    p = bias[2] + bias_dot[2] * dt_s
-    return (
-        ln if n > ln else (-ln if n < -ln else n),
-        le if e > le else (-le if e < -le else e),
-        lp if p > lp else (-lp if p < -lp else p),
-    )
 
 
 @dataclass(frozen=True, slots=True)

@@ -212,3 +212,12 @@ def test_the_systemd_unit_gives_numba_a_writable_cache_under_a_read_only_install
     assert "ProtectSystem=strict" in text
     assert "CacheDirectory=seaguide" in text
     assert "Environment=NUMBA_CACHE_DIR=/var/cache/seaguide/numba" in text
+
+
+def test_the_disturbance_estimate_is_a_control_backstepping_key():
+    from guidance_service.daemon.config import config_from_mapping as _from
+
+    on = _from({"control": {"setpoint_mode": "thrust", "backstepping": {"disturbance_estimate": True}}})
+    off = _from({"control": {"setpoint_mode": "thrust"}})
+    assert on.control.backstepping.controller(0.2).disturbance_estimate is True
+    assert off.control.backstepping.controller(0.2).disturbance_estimate is False

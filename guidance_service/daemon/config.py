@@ -138,12 +138,28 @@ class BacksteppingGains:
     start_ramp_s: float = field_spec(
         5.0, lo=0.0, hi=1000.0, unit="s", doc="speed rises over the first seconds"
     )
+    disturbance_estimate: bool = field_spec(
+        False, doc="thrust mode: estimate a constant NED disturbance and cancel it (docs/environment.md)"
+    )
+    disturbance_gain: tuple[float, float, float] = field_spec(
+        (3.0, 5.0, 1.5), lo=0.0, lo_open=True, hi=1000.0, length=3, unit="kg/s^2, kg/s^2, kg m^2/s^2",
+        doc="Gamma of b_hat_dot = Gamma R z2 (north, east, yaw)",
+    )  # fmt: skip
+    disturbance_max: tuple[float, float, float] = field_spec(
+        (2.0, 2.0, 1.0), lo=0.0, lo_open=True, hi=1e4, length=3, unit="N, N, N m",
+        doc="box the estimate is kept in (north force, east force, yaw moment)",
+    )  # fmt: skip
 
     def controller(self, speed_mps: float) -> ControllerParams:
         """The :class:`ControllerParams` with path speed ``speed_mps``."""
-        p = ControllerParams(
-            self.k1, self.k2, self.mu, speed_mps, self.end_ramp_m, min(self.end_speed_mps, speed_mps),
-            self.start_ramp_s,
+        p = replace(
+            ControllerParams(
+                self.k1, self.k2, self.mu, speed_mps, self.end_ramp_m, min(self.end_speed_mps, speed_mps),
+                self.start_ramp_s,
+            ),
+            disturbance_estimate=self.disturbance_estimate,
+            disturbance_gain=self.disturbance_gain,
+            disturbance_max=self.disturbance_max,
         )  # fmt: skip
         p.validate()
         return p

@@ -37,6 +37,27 @@ def test_otter_scenario_reaches_the_target_in_position_mode(name, method):
         assert run.min_clearance_m > 0.0 and run.travelled_m > 201.0
 
 
+def test_the_otter_in_a_cross_current_with_a_mismatched_plant_still_arrives():
+    """Position mode in process with a 0.1 m/s current from the west (a tenth of the path speed) and
+    a plant 20 % unlike the design model: the hull moves sideways through the water (steady sway:
+    the current's drift, which no sway force cancels) and still arrives; in still water it does
+    not. (At 0.2 m/s across the track it stalls: docs/environment.md.)"""
+    from guidance_service.models.environment import EnvironmentParams
+    from guidance_service.sim.scenario import PlantSpec
+
+    scenario = load_scenario(OTTER_DIR / "01_straight.toml")
+    still = run_scenario(scenario, "sf")
+    run = run_scenario(
+        scenario, "sf", environment=EnvironmentParams(current_mps=(0.0, 0.1)), plant=PlantSpec(0.2, 1)
+    )
+    assert run.reached and not run.collision
+    assert run.mismatch is not None and run.environment is not None
+    late = [r.state for r in run.records if r.t_s > 30.0]
+    assert sum(abs(st.sway_mps) for st in late) / len(late) > 0.05  # relative to the water, not the ground
+    assert max(abs(r.state.sway_mps) for r in still.records if r.t_s > 30.0) < 0.02
+    assert max(abs(r.state.east_m - scenario.own.start_m[1]) for r in run.records) < 5.0
+
+
 @pytest.mark.sil
 @pytest.mark.timeout(180)
 def test_sil_vessel_with_the_otter_profile_driven_by_guidance_service(tmp_path):

@@ -10,8 +10,9 @@ do over MAVLink, in one pure step (the thrust-mode step of section 6.1 is
    as the daemon's position mode);
 2. the setpoint ``(p_d(s), p_d^s(s) s_dot)`` (position and velocity, NED), steered by
    :func:`~guidance_service.control.steering.steer` (heading and speed, differential thrust);
-3. the allocator distributes ``tau = (X, 0, N)``; the plant (4.2) is driven by the achieved
-   ``tau`` over ``dt`` (RK4); ``s <- clamp(s + s_dot dt, 0, s_end)``.
+3. the allocator distributes ``tau = (X, 0, N)``; the plant (4.2), in a current and wind the
+   relative-velocity model, is driven by the achieved ``tau`` over ``dt`` (RK4);
+   ``s <- clamp(s + s_dot dt, 0, s_end)``.
 
 The record's ``V2`` is 0 (no Lyapunov function in position mode).
 """
@@ -24,7 +25,8 @@ from guidance_service.control.backstepping import assign_speed
 from guidance_service.control.params import ControllerParams
 from guidance_service.control.steering import SteeringParams, steer
 from guidance_service.models.cse1 import Cse1Model, VesselState
-from guidance_service.models.integrators import rk4_step
+from guidance_service.models.environment import Flow
+from guidance_service.models.integrators import rk4_step, rk4_step_env
 from guidance_service.sim.closed_loop import Allocator, PathLike, StepRecord
 
 #: the daemon's default ``control.position_leash_m`` [m]
@@ -51,8 +53,12 @@ def position_step(
     dt_s: float,
     t_s: float = 0.0,
     leash_m: float = POSITION_LEASH_M,
+    plant: Cse1Model | None = None,
+    flow: Flow | None = None,
 ) -> tuple[VesselState, float, StepRecord]:
-    """One position-mode step (module docstring). Returns ``(state(t+dt), s(t+dt), record)``."""
+    """One position-mode step (module docstring). Returns ``(state(t+dt), s(t+dt), record)``.
+    ``plant``: the simulated hull when it differs from ``model`` (plant mismatch); ``flow``: the
+    current and wind over the step (the relative-velocity model of ``rk4_step_env``)."""
     smp = path.sample(sigma)
     spd = assign_speed(smp, path.end_sigma, t_s, params)
     err = math.hypot(state.north_m - smp.north_m, state.east_m - smp.east_m)
@@ -64,7 +70,11 @@ def position_step(
     )  # fmt: skip
     alloc = allocator.allocate(cmd.tau)
     tau = alloc.tau_achieved
-    new_state = rk4_step(model, state, tau, dt_s)
+    hull = plant if plant is not None else model
+    if flow is None:
+        new_state = rk4_step(hull, state, tau, dt_s)
+    else:
+        new_state = rk4_step_env(hull, state, tau, dt_s, flow)
     new_sigma = min(max(sigma + sd * dt_s, 0.0), path.end_sigma)
     rec = StepRecord(
         t_s,

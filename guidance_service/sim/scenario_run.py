@@ -209,11 +209,6 @@ def run_scenario(
     profile = scenario.vessel.load() if scenario.vessel is not None else VesselProfile()
     underactuated = not profile.fully_actuated
     model = Cse1Model(profile.model)
-    if underactuated and (env is not None or spec.mismatch > 0.0):
-        raise ValueError(
-            f"{scenario.name}: current, wind and plant mismatch are simulated for a fully actuated "
-            f"vessel only; profile {profile.name!r} is underactuated"
-        )
     mismatch = perturb(model.params, spec.mismatch, spec.seed) if spec.mismatch > 0.0 else None
     plant_model = Cse1Model(mismatch.params) if mismatch is not None else None
     if disturbance_estimate is None:
@@ -276,7 +271,7 @@ def run_scenario(
         if underactuated:
             state, sigma, rec = position_step(
                 state, sigma, gstate.path, model, allocator, ctrl, steering, profile.max_speed_mps,
-                profile.max_yaw_rate_rps, dt, t,
+                profile.max_yaw_rate_rps, dt, t, plant=plant_model, flow=flow,
             )  # fmt: skip
         elif still:  # the call as before the environment existed (benchmarks.insitu records it)
             state, sigma, rec = closed_loop_step(state, sigma, gstate.path, model, allocator, ctrl, dt, t)

@@ -206,3 +206,34 @@ def test_the_daemon_waits_for_the_counted_track_reports_and_gives_up_a_shortfall
     counts["sil"] = 4
     assert await_tracks(counts, "sil", 6, 0.01, stats) == 0
     assert stats.tracks_timeouts == 1
+
+
+@pytest.mark.sil
+@pytest.mark.timeout(180)
+def test_a_lockstep_run_in_a_current_with_a_mismatched_plant_reports_both(tmp_path):
+    """sil-vessel applies the scenario's [environment] and [plant] (the trajectory differs from the
+    still-water run's); the SIL run's report names them and the vessel still arrives."""
+    from guidance_service.sim.report import run_summary
+    from sil_vessel.harness.run import run_sil_scenario
+
+    text = (REPO / "scenarios" / "thesis" / "02_head_on.toml").read_text()
+    text += "\n[environment]\ncurrent_mps = [0.0, 0.05]\n\n[plant]\nmismatch = 0.2\nseed = 2\n"
+    scenario = tmp_path / "02_head_on_current.toml"
+    scenario.write_text(text)
+    res = run_sil_scenario(
+        scenario, "sf", "position", speedup=math.inf, out_dir=tmp_path / "out",
+        daemon_overrides=LONG_TIMEOUTS_DAEMON, sil_extra_args=("--lockstep-timeout", "30"), lockstep=True,
+    )  # fmt: skip
+    assert res.run is not None and res.run.reached and not res.run.collision, res.error
+    s = run_summary(res.run)
+    assert s["environment"]["current_mps"] == [0.0, 0.05]
+    assert s["plant_mismatch"]["seed"] == 2 and s["plant_mismatch"]["fraction"] == 0.2
+    still = run_sil_scenario(
+        REPO / "scenarios" / "thesis" / "02_head_on.toml", "sf", "position", speedup=math.inf,
+        out_dir=tmp_path / "still", daemon_overrides=LONG_TIMEOUTS_DAEMON,
+        sil_extra_args=("--lockstep-timeout", "30"), lockstep=True,
+    )  # fmt: skip
+    assert still.run is not None and run_summary(still.run)["environment"] is None
+    pushed = next((tmp_path / "out").glob("*.trajectory.csv")).read_bytes()
+    calm = next((tmp_path / "still").glob("*.trajectory.csv")).read_bytes()
+    assert pushed != calm  # sil-vessel's plant felt them

@@ -49,6 +49,8 @@ from typing import Any
 import numpy as np
 
 from guidance_service.guidance.stepwise import GuidanceState
+from guidance_service.models.mismatch import perturb
+from guidance_service.params.profile import VesselProfile
 from guidance_service.params.schema import to_mapping
 from guidance_service.paths.bezier import BezierCurve
 from guidance_service.paths.path import Path as BezierPath
@@ -205,6 +207,14 @@ def scenario_run_from_samples(
     )
     travelled = float(np.sum(np.hypot(np.diff(n), np.diff(e))))
     mean_us = float(summary.get("planner_step_mean_us", 0.0))
+    # the scenario's current/wind and plant mismatch, as sil-vessel applies them (same seed, same
+    # factors); a sil-vessel config's own [environment] / [sim] plant_mismatch are not seen here
+    env = scenario.environment if scenario.environment is not None and not scenario.environment.calm else None
+    spec = scenario.plant
+    mismatch = None
+    if spec.mismatch > 0.0:
+        profile = scenario.vessel.load() if scenario.vessel is not None else VesselProfile()
+        mismatch = perturb(profile.model, spec.mismatch, spec.seed)
     return ScenarioRun(
         scenario=scenario,
         method=method,
@@ -219,6 +229,8 @@ def scenario_run_from_samples(
         travelled_m=travelled,
         evaluation=evaluation,
         planner_step_us=(mean_us,) if mean_us else (),
+        environment=env,
+        mismatch=mismatch,
     )
 
 

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 
+from guidance_service.control.steering import SteeringParams
 from guidance_service.sim.scenario import load_scenario
 from guidance_service.sim.scenario_run import run_scenario
 
@@ -38,17 +39,17 @@ def test_otter_scenario_reaches_the_target_in_position_mode(name, method):
 
 
 def test_the_otter_in_a_cross_current_with_a_mismatched_plant_still_arrives():
-    """Position mode in process with a 0.1 m/s current from the west (a tenth of the path speed) and
-    a plant 20 % unlike the design model: the hull moves sideways through the water (steady sway:
-    the current's drift, which no sway force cancels) and still arrives; in still water it does
-    not. (At 0.2 m/s across the track it stalls: docs/environment.md.)"""
+    """Position mode in process with a 0.2 m/s current from the west (a fifth of the path speed) and
+    a plant 20 % unlike the design model: the steering crabs into the current (heading = course -
+    drift angle), the hull moves sideways over the ground relative to its heading (steady sway) and
+    arrives; in still water it does not crab. Without the drift compensation it stalls."""
     from guidance_service.models.environment import EnvironmentParams
     from guidance_service.sim.scenario import PlantSpec
 
     scenario = load_scenario(OTTER_DIR / "01_straight.toml")
     still = run_scenario(scenario, "sf")
     run = run_scenario(
-        scenario, "sf", environment=EnvironmentParams(current_mps=(0.0, 0.1)), plant=PlantSpec(0.2, 1)
+        scenario, "sf", environment=EnvironmentParams(current_mps=(0.0, 0.2)), plant=PlantSpec(0.2, 1)
     )
     assert run.reached and not run.collision
     assert run.mismatch is not None and run.environment is not None
@@ -56,6 +57,15 @@ def test_the_otter_in_a_cross_current_with_a_mismatched_plant_still_arrives():
     assert sum(abs(st.sway_mps) for st in late) / len(late) > 0.05  # relative to the water, not the ground
     assert max(abs(r.state.sway_mps) for r in still.records if r.t_s > 30.0) < 0.02
     assert max(abs(r.state.east_m - scenario.own.start_m[1]) for r in run.records) < 5.0
+    from dataclasses import replace as _replace
+
+    from guidance_service.sim.scenario_run import run_scenario as _run
+
+    no_crab = _run(
+        scenario, "sf", environment=EnvironmentParams(current_mps=(0.0, 0.2)), plant=PlantSpec(0.2, 1),
+        steering=_replace(SteeringParams(), max_drift_deg=0.0),
+    )  # fmt: skip
+    assert not no_crab.reached
 
 
 @pytest.mark.sil

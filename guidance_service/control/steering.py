@@ -9,8 +9,11 @@ is that structure for the 3-DOF model (4.2) with differential thrust (only X and
 * target point: ``p_t = p_ref + v_ref T_la`` (``T_la = lookahead_s``; a moving reference is
   chased a little ahead of itself; Rover ignores the velocity of a position target, here it is
   the speed feed-forward ``U_ff = |v_ref|``);
-* navigation (``|p_t - p| > loiter_radius_m`` or a moving reference): desired heading
-  ``psi_d = atan2(e_E, e_N)`` of ``e = p_t - p``; desired speed
+* navigation (``|p_t - p| > loiter_radius_m`` or a moving reference): desired course
+  ``chi_d = atan2(e_E, e_N)`` of ``e = p_t - p``, steered as the heading ``psi_d = chi_d - beta``
+  with the drift angle ``beta = atan2(v, u)`` of the velocity over ground (clipped to
+  ``max_drift_deg``; only above 0.1 m/s surge), so a current across the track is crabbed into;
+  the bearing terms below use ``chi_d``; desired speed
   ``u_d = sat(U_ff + k_pos e_a, 0, u_max) max(0, cos(psi_d - psi))`` with ``e_a`` the distance to
   ``p_ref`` along ``psi_d`` (speed from distance; slower while the bow is off the bearing, as
   Rover slows in turns);
@@ -58,6 +61,10 @@ class SteeringParams:
     loiter_deadband_m: float = field_spec(
         0.2, lo=0.0, hi=1000.0, unit="m", doc="loitering this close: keep the heading instead of pointing"
     )
+    max_drift_deg: float = field_spec(
+        30.0, lo=0.0, hi=60.0, unit="deg",
+        doc="navigating: heading = bearing - drift angle (course over ground), |drift| up to this (0: off)",
+    )  # fmt: skip
 
 
 @dataclass(frozen=True, slots=True)
@@ -100,6 +107,9 @@ def steer(
     if not loiter:
         psi_d = math.atan2(de, dn)
         cn, ce = math.cos(psi_d), math.sin(psi_d)
+        lim = math.radians(p.max_drift_deg)
+        if lim > 0.0 and state.surge_mps > 0.1:  # course, not heading: cancel the drift of a current
+            psi_d -= _sat(math.atan2(state.sway_mps, state.surge_mps), -lim, lim)
         along = (north_m - state.north_m) * cn + (east_m - state.east_m) * ce
         u_d = _sat(u_ff + p.position_gain_1ps * along, 0.0, max_speed_mps)
         u_d *= max(0.0, math.cos(angle_diff(psi_d, psi)))

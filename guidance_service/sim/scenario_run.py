@@ -194,8 +194,11 @@ def run_scenario(
     environment: EnvironmentParams | None = None,
     plant: PlantSpec | None = None,
     disturbance_estimate: bool | None = None,
+    steering: SteeringParams | None = None,
 ) -> ScenarioRun:
     """Run ``scenario`` with ``method`` (a planner of :func:`~guidance_service.planners.registry.methods`).
+
+    ``steering``: the gains of an underactuated profile's heading-and-speed steering (defaults).
 
     ``environment`` and ``plant`` replace the scenario's ``[environment]`` and ``[plant]``;
     ``disturbance_estimate`` None: on iff there is a current, wind or mismatch (module docstring).
@@ -218,7 +221,7 @@ def run_scenario(
         ctrl = replace(ctrl, max_yaw_rate_rps=profile.max_yaw_rate_rps)
     if underactuated:
         fp = replace(fp, arrival_radius_m=max(fp.arrival_radius_m, 0.25 * profile.length_m))
-    steering = SteeringParams()
+    steering = steering if steering is not None else SteeringParams()
     allocator = QpAllocator(profile.thrusters)
     if scenario.own.initial_speed_mps > 0.0:  # already under way: no start ramp from rest
         ctrl = replace(ctrl, start_ramp_s=0.0)

@@ -100,6 +100,7 @@ from guidance_service.models.cse1 import Cse1Model
 from guidance_service.paths.bezier import PathSample
 
 Vec3 = tuple[float, float, float]
+_ZERO_BIAS: Vec3 = (0.0, 0.0, 0.0)
 
 _MIN_TANGENT = 1e-9
 
@@ -288,6 +289,7 @@ def control_law(
 
     V1 = 0.5 * (z1x * z1x + z1y * z1y + z1p * z1p)
     V2 = V1 + 0.5 * (m11 * z2x * z2x + m22 * z2y * z2y + 2.0 * m23 * z2y * z2p + m33 * z2p * z2p)
+    bias_dot = _ZERO_BIAS
     if params.disturbance_estimate:
         bn, be, bp = bias if bias is not None else (0.0, 0.0, 0.0)
         X -= c * bn + s * be  # tau - R^T b_hat
@@ -295,19 +297,6 @@ def control_law(
         N -= bp
         gn, ge, gp = params.disturbance_gain
         bias_dot = (gn * (c * z2x - s * z2y), ge * (s * z2x + c * z2y), gp * z2p)  # Gamma R z2
-        return ControlOutput(
-            (X, Y, N),
-            sd,
-            (z1x, z1y, z1p),
-            (z2x, z2y, z2p),
-            omega,
-            (a1x, a1y, a1p),
-            (a1dx, a1dy, a1dp),
-            v_s,
-            V1,
-            V2,
-            bias_dot,
-        )
     return ControlOutput(
         (X, Y, N),
         sd,
@@ -319,6 +308,7 @@ def control_law(
         v_s,
         V1,
         V2,
+        bias_dot,
     )
 
 

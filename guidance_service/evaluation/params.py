@@ -271,7 +271,8 @@ FULL_SCALE = EvaluationParams(length_scale=1.0, time_scale=1.0)
 EVALUATION_PROFILES = ("basin", "small_craft", "ship")
 """``[evaluation] profile`` of a scenario (:func:`profile_params`)."""
 
-#: small-craft / ship ratio of the passing distances of ../shared/colregs-evaluation.md (100 / 1000 m)
+#: small-craft / ship ratio of the passing distances (100 / 1000 m: Woerner et al. 2019's small-craft
+#: and ship values, docs/evaluation.md)
 SMALL_CRAFT_FACTOR = 0.1
 
 
